@@ -260,13 +260,11 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   if (S.desc.size() != sources_.size() || T.desc.size() != sources_.size())
     return finish(FailureReason::ModelError, "inputs were prepared by a different pipeline");
 
-  // Putative matches: the union of every source.
-  const double v = src.voxel;
-  PointMatches matches;
+  // Putative matches of each source.
+  std::vector<PointMatches> per_source(sources_.size());
   for (std::size_t k = 0; k < sources_.size(); ++k) {
     try {
-      PointMatches m = sources_[k]->match(src, *S.desc[k], tgt, *T.desc[k], cfg_, r.timings);
-      matches.insert(matches.end(), m.begin(), m.end());
+      per_source[k] = sources_[k]->match(src, *S.desc[k], tgt, *T.desc[k], cfg_, r.timings);
     } catch (const WeightsError&) {
       throw;
     } catch (const ConfigError&) {
@@ -277,15 +275,56 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
       return finish(FailureReason::ModelError, sources_[k]->name() + " matching failed: " + e.what());
     }
   }
+  if (sources_.size() == 1) {
+    solve(std::move(per_source[0]), src, tgt, r);
+    r.source = sources_[0]->name();
+    r.timings.total_s = seconds_since(t0);
+    return r;
+  }
+  // Several sources (hybrid): each one's matches go through the whole back end on their own, and the pose is
+  // chosen by a source-independent rule: a valid result over an invalid one, then the larger geometric overlap.
+  // Pooling the candidate sets instead lets the larger, noisier set (FPFH's 5000 against ~1000 learned matches
+  // at a few % inliers) outvote the better one in the seeding stage; choosing keeps the better of the two.
+  std::vector<RegistrationResult> tried(sources_.size(), r);
+  std::size_t best = 0;
+  for (std::size_t k = 0; k < sources_.size(); ++k) {
+    tried[k].timings = Timings{};
+    solve(std::move(per_source[k]), src, tgt, tried[k]);
+    tried[k].source = sources_[k]->name();
+    for (const auto& st : tried[k].timings.stages) r.timings.add(st.first, st.second);
+    const auto& a = tried[k];
+    const auto& b = tried[best];
+    if (k > 0 && (a.valid != b.valid ? a.valid : a.overlap > b.overlap)) best = k;
+  }
+  Timings all = r.timings;
+  r = std::move(tried[best]);
+  r.timings = std::move(all);
+  for (std::size_t k = 0; k < tried.size(); ++k)
+    if (k != best)
+      r.alternatives.push_back({sources_[k]->name(), tried[k].valid, tried[k].reason, tried[k].overlap,
+                                tried[k].inlier_ratio, tried[k].T_target_source});
+  r.timings.total_s = seconds_since(t0);
+  return r;
+}
+
+void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const PreparedCloud& tgt,
+                     RegistrationResult& r) const {
+  const double v = src.voxel;
+  auto finish = [&](FailureReason reason, const std::string& msg) {
+    r.reason = reason;
+    r.message = msg;
+    r.valid = reason == FailureReason::None;
+  };
   r.num_candidates = matches.size();
-  r.candidates = matches;
-  if (matches.size() < 3)
+  r.candidates = std::move(matches);
+  const PointMatches& cand = r.candidates;
+  if (cand.size() < 3)
     return finish(FailureReason::TooFewCorrespondences,
-                  std::to_string(matches.size()) + " putative correspondences (need >= 3)");
+                  std::to_string(cand.size()) + " putative correspondences (need >= 3)");
 
   // T_init by compatibility-graph seeding, then the paper's geometric top-k. The graph is O(n^2) in the candidates.
   const double graph_n = static_cast<double>(std::min<std::size_t>(
-      matches.size(), static_cast<std::size_t>(std::max(0, cfg_.consistency.max_candidates))));
+      cand.size(), static_cast<std::size_t>(std::max(0, cfg_.consistency.max_candidates))));
   const double graph_mib = mib(kGraphBytesPerPair * graph_n * graph_n);
   if (graph_mib > cfg_.limits.max_memory_mb)
     return finish(FailureReason::TooManyPoints,
@@ -300,8 +339,8 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   sp.seed_k = cfg_.consistency.seed_k;
   sp.nms_radius = cfg_.consistency.nms_radius_factor * v;
   sp.max_candidates = cfg_.consistency.max_candidates;
-  const Hypothesis h = estimate_initial_pose(matches, sp);
-  const PointMatches top = h.ok ? geometric_topk(matches, h.T, sp.inlier_radius, cfg_.consistency.top_k,
+  const Hypothesis h = estimate_initial_pose(cand, sp);
+  const PointMatches top = h.ok ? geometric_topk(cand, h.T, sp.inlier_radius, cfg_.consistency.top_k,
                                                  cfg_.consistency.min_sgeo)
                                 : PointMatches{};
   r.timings.add("consistency", seconds_since(tc));
@@ -348,7 +387,7 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   r.T_target_source = Tf;
   const double rin = cfg_.validation.inlier_factor * v;
   double res_sum = 0;
-  for (const auto& m : matches) {
+  for (const auto& m : cand) {
     const double e = (Tf * m.p.cast<double>() - m.q.cast<double>()).norm();
     if (e < rin) {
       ++r.num_inliers;
@@ -358,7 +397,7 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
       r.inliers.push_back({si, ti, m.weight});
     }
   }
-  r.inlier_ratio = static_cast<double>(r.num_inliers) / static_cast<double>(matches.size());
+  r.inlier_ratio = static_cast<double>(r.num_inliers) / static_cast<double>(cand.size());
   r.mean_inlier_residual = r.num_inliers ? res_sum / static_cast<double>(r.num_inliers) : 0.0;
   int overlap_n = 0;
   r.information = normalized_information(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, rin, &overlap_n);

@@ -65,6 +65,16 @@ struct Timings {
   double get(const std::string& name) const;
 };
 
+/// @brief What a correspondence source that was not chosen gave (hybrid mode keeps the other sources' outcomes).
+struct AlternativeResult {
+  std::string source;                   ///< the source's name ("fpfh", "learned")
+  bool valid = false;                   ///< its pose passed validation
+  FailureReason reason = FailureReason::NotConverged;  ///< why not valid
+  double overlap = 0.0;                 ///< its estimated overlap (fraction of voxelized source points)
+  double inlier_ratio = 0.0;            ///< its inliers / its candidates
+  Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();  ///< its pose (m)
+};
+
 /// @brief Everything a registration call returns.
 struct RegistrationResult {
   Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();  ///< maps source points into the target frame (m)
@@ -85,8 +95,10 @@ struct RegistrationResult {
   std::size_t num_target_points = 0;  ///< voxelized target points
   Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();  ///< point-to-point information matrix (rot, trans)
   Correspondences inliers;         ///< final inlier correspondences (indices into the voxelized clouds)
-  PointMatches candidates;         ///< every putative match given to the back end (source frame under the guess, m)
-  std::string features;            ///< correspondence source used ("fpfh", "learned", "hybrid")
+  PointMatches candidates;         ///< the putative matches that gave the pose (source frame under the guess, m)
+  std::string features;            ///< feature mode ("fpfh", "learned", "hybrid")
+  std::string source;              ///< the correspondence source whose matches gave the pose ("fpfh", "learned")
+  std::vector<AlternativeResult> alternatives;  ///< hybrid: the other sources' outcomes (not chosen)
   Timings timings;                 ///< per-stage wall-clock times
 };
 

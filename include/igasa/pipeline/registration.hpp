@@ -80,6 +80,9 @@ class Pipeline {
   RegistrationResult align_prepared(const PreparedInput& source, const PreparedInput& target) const;
 
  private:
+  /// Consistency seeding, top-k, IGAR, ICP and validation of one candidate set; fills @p r (pose, counts, reason).
+  void solve(PointMatches matches, const PreparedCloud& src, const PreparedCloud& tgt, RegistrationResult& r) const;
+
   RegistrationConfig cfg_;
   std::vector<std::shared_ptr<const CorrespondenceSource>> sources_;
 };
