@@ -16,8 +16,9 @@ struct Empty : Descriptors {};
 /// Matches every source voxel point to its true target point under a known pose, plus a share of random pairs.
 class OracleSource : public CorrespondenceSource {
  public:
-  OracleSource(const Eigen::Isometry3d& gt, double outlier_frac) : gt_(gt), outliers_(outlier_frac) {}
-  std::string name() const override { return "oracle"; }
+  OracleSource(const Eigen::Isometry3d& gt, double outlier_frac, std::string name = "oracle", int copies = 1)
+      : gt_(gt), outliers_(outlier_frac), name_(std::move(name)), copies_(copies) {}
+  std::string name() const override { return name_; }
   std::shared_ptr<const Descriptors> describe(const PreparedCloud&, const RegistrationConfig&, Timings&) const override {
     return std::make_shared<Empty>();
   }
@@ -27,6 +28,7 @@ class OracleSource : public CorrespondenceSource {
     std::mt19937 rng(1);
     std::uniform_int_distribution<int> pick(0, static_cast<int>(t.points.size()) - 1);
     std::uniform_real_distribution<double> u(0, 1);
+    for (int c = 0; c < copies_; ++c)
     for (const auto& p : s.points) {
       const Eigen::Vector3f q = (gt_ * p.cast<double>()).cast<float>();
       float d2 = 0;
@@ -40,6 +42,8 @@ class OracleSource : public CorrespondenceSource {
  private:
   Eigen::Isometry3d gt_;
   double outliers_;
+  std::string name_;
+  int copies_;
 };
 
 RegistrationConfig cfg() {
@@ -72,6 +76,32 @@ TEST(Pipeline, AllOutliersAreInvalid) {
   const RegistrationResult r = p.align(src, tgt);
   EXPECT_FALSE(r.valid);
   EXPECT_NE(r.reason, FailureReason::None);
+}
+
+// Hybrid mode: a source of pure noise with ten times the candidates must not drown a good one (pooled, 15 % true
+// matches would fall to 1.4 %, under min_inlier_ratio); the pose comes from the valid source in either order.
+TEST(Pipeline, SeveralSourcesGiveTheValidOnesPose) {
+  Cloud src, tgt;
+  Eigen::Isometry3d gt;
+  test::room_pair(1, src, tgt, gt);
+  const auto good = std::make_shared<OracleSource>(gt, 0.85, "good");
+  const auto noise = std::make_shared<OracleSource>(gt, 1.0, "noise", 10);
+  const RegistrationResult alone = Pipeline(cfg(), {good}).align(src, tgt);
+  ASSERT_TRUE(alone.valid) << alone.message;
+  EXPECT_EQ(alone.source, "good");
+  EXPECT_TRUE(alone.alternatives.empty());
+  for (const auto& order : {std::vector<std::shared_ptr<const CorrespondenceSource>>{noise, good},
+                            std::vector<std::shared_ptr<const CorrespondenceSource>>{good, noise}}) {
+    const RegistrationResult r = Pipeline(cfg(), order).align(src, tgt);
+    ASSERT_TRUE(r.valid) << r.message;
+    EXPECT_EQ(r.source, "good");
+    EXPECT_EQ(r.num_candidates, alone.num_candidates);
+    EXPECT_TRUE(r.T_target_source.isApprox(alone.T_target_source, 1e-12));
+    ASSERT_EQ(r.alternatives.size(), 1u);
+    EXPECT_EQ(r.alternatives[0].source, "noise");
+    EXPECT_FALSE(r.alternatives[0].valid);
+    EXPECT_GT(r.timings.get("consistency"), 0.0);
+  }
 }
 
 TEST(Pipeline, GuessIsComposedIntoTheResult) {
