@@ -33,7 +33,7 @@ nlohmann::json to_json(const igasa::RegistrationResult& r) {
   nlohmann::json alt = nlohmann::json::array();
   for (const auto& a : r.alternatives)
     alt.push_back({{"source", a.source}, {"valid", a.valid}, {"reason", igasa::to_string(a.reason)},
-                   {"overlap", a.overlap}, {"inlier_ratio", a.inlier_ratio}});
+                   {"message", a.message}, {"overlap", a.overlap}, {"inlier_ratio", a.inlier_ratio}});
   j["alternatives"] = alt;
   j["num_candidates"] = r.num_candidates;
   j["num_inliers"] = r.num_inliers;
@@ -62,8 +62,8 @@ void print_text(const igasa::RegistrationResult& r) {
   std::printf("features: %s (pose from %s), voxel %.4g m, points %zu / %zu\n", r.features.c_str(),
               r.source.c_str(), r.voxel_size, r.num_source_points, r.num_target_points);
   for (const auto& a : r.alternatives)
-    std::printf("  not chosen: %s, valid %s (%s), overlap %.3f, inlier ratio %.4f\n", a.source.c_str(),
-                a.valid ? "yes" : "no", igasa::to_string(a.reason), a.overlap, a.inlier_ratio);
+    std::printf("  not chosen: %s, valid %s (%s: %s), overlap %.3f, inlier ratio %.4f\n", a.source.c_str(),
+                a.valid ? "yes" : "no", igasa::to_string(a.reason), a.message.c_str(), a.overlap, a.inlier_ratio);
   std::printf("inliers: %zu of %zu candidates (ratio %.4f), mean residual %.4g m, overlap %.3f\n", r.num_inliers,
               r.num_candidates, r.inlier_ratio, r.mean_inlier_residual, r.overlap);
   std::printf("timings:");

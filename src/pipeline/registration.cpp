@@ -197,7 +197,11 @@ std::shared_ptr<const PreparedInput> Pipeline::prepare(const Cloud& cloud_units)
                     "); set units (mm/cm) or voxel_size");
   estimate_normals(pc.points, 16, pc.normals);
   out->timings.add("prepare", seconds_since(t0));
+  // One source that cannot describe the cloud fails the whole input only when it is the only source: in hybrid
+  // mode the others still register it (e.g. the network's memory cap on a large scan, FPFH unaffected).
+  std::size_t failed = 0;
   for (const auto& src : sources_) {
+    std::pair<FailureReason, std::string> why{FailureReason::None, ""};
     try {
       out->desc.push_back(src->describe(pc, cfg_, out->timings));
     } catch (const WeightsError&) {
@@ -205,16 +209,23 @@ std::shared_ptr<const PreparedInput> Pipeline::prepare(const Cloud& cloud_units)
     } catch (const ConfigError&) {
       throw;
     } catch (const InputError& e) {
-      pc.reason = FailureReason::TooFewPoints;
-      pc.message = src->name() + ": " + e.what();
-      out->desc.clear();
-      return out;
+      why = {FailureReason::TooFewPoints, src->name() + ": " + e.what()};
+    } catch (const model::TooManyPointsError& e) {
+      why = {FailureReason::TooManyPoints, src->name() + ": " + e.what()};
     } catch (const std::exception& e) {
-      pc.reason = FailureReason::ModelError;
-      pc.message = src->name() + " features failed: " + e.what();
-      out->desc.clear();
-      return out;
+      why = {FailureReason::ModelError, src->name() + " features failed: " + e.what()};
     }
+    if (why.first != FailureReason::None) {
+      out->desc.push_back(nullptr);
+      ++failed;
+    }
+    out->desc_failure.push_back(std::move(why));
+  }
+  if (failed == sources_.size()) {
+    pc.reason = out->desc_failure.front().first;
+    pc.message = out->desc_failure.front().second;
+    out->desc.clear();
+    out->desc_failure.clear();
   }
   return out;
 }
@@ -260,9 +271,15 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   if (S.desc.size() != sources_.size() || T.desc.size() != sources_.size())
     return finish(FailureReason::ModelError, "inputs were prepared by a different pipeline");
 
-  // Putative matches of each source.
+  // Putative matches of each source; a source that fails is out of the choice (hybrid) or fails the call (alone).
   std::vector<PointMatches> per_source(sources_.size());
+  std::vector<std::pair<FailureReason, std::string>> failure(sources_.size(), {FailureReason::None, ""});
   for (std::size_t k = 0; k < sources_.size(); ++k) {
+    if (!S.desc[k] || !T.desc[k]) {
+      const auto& f = !S.desc[k] ? S.desc_failure[k] : T.desc_failure[k];
+      failure[k] = {f.first, (!S.desc[k] ? "source: " : "target: ") + f.second};
+      continue;
+    }
     try {
       per_source[k] = sources_[k]->match(src, *S.desc[k], tgt, *T.desc[k], cfg_, r.timings);
     } catch (const WeightsError&) {
@@ -270,12 +287,15 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     } catch (const ConfigError&) {
       throw;
     } catch (const model::TooManyPointsError& e) {
-      return finish(FailureReason::TooManyPoints, sources_[k]->name() + ": " + e.what());
+      failure[k] = {FailureReason::TooManyPoints, sources_[k]->name() + ": " + e.what()};
     } catch (const std::exception& e) {
-      return finish(FailureReason::ModelError, sources_[k]->name() + " matching failed: " + e.what());
+      failure[k] = {FailureReason::ModelError, sources_[k]->name() + " matching failed: " + e.what()};
     }
   }
-  if (sources_.size() == 1) {
+  std::size_t working = 0;
+  for (const auto& f : failure) working += f.first == FailureReason::None;
+  if (working == 0) return finish(failure.front().first, failure.front().second);
+  if (sources_.size() == 1) {  // working == 1 here
     solve(std::move(per_source[0]), src, tgt, r);
     r.source = sources_[0]->name();
     r.timings.total_s = seconds_since(t0);
@@ -286,23 +306,32 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   // Pooling the candidate sets instead lets the larger, noisier set (FPFH's 5000 against ~1000 learned matches
   // at a few % inliers) outvote the better one in the seeding stage; choosing keeps the better of the two.
   std::vector<RegistrationResult> tried(sources_.size(), r);
-  std::size_t best = 0;
+  std::size_t best = sources_.size();
   for (std::size_t k = 0; k < sources_.size(); ++k) {
+    tried[k].source = sources_[k]->name();
+    if (failure[k].first != FailureReason::None) {
+      tried[k].reason = failure[k].first;
+      tried[k].message = failure[k].second;
+      continue;
+    }
     tried[k].timings = Timings{};
     solve(std::move(per_source[k]), src, tgt, tried[k]);
-    tried[k].source = sources_[k]->name();
     for (const auto& st : tried[k].timings.stages) r.timings.add(st.first, st.second);
+    if (best == sources_.size()) {
+      best = k;
+      continue;
+    }
     const auto& a = tried[k];
     const auto& b = tried[best];
-    if (k > 0 && (a.valid != b.valid ? a.valid : a.overlap > b.overlap)) best = k;
+    if (a.valid != b.valid ? a.valid : a.overlap > b.overlap) best = k;
   }
   Timings all = r.timings;
   r = std::move(tried[best]);
   r.timings = std::move(all);
   for (std::size_t k = 0; k < tried.size(); ++k)
     if (k != best)
-      r.alternatives.push_back({sources_[k]->name(), tried[k].valid, tried[k].reason, tried[k].overlap,
-                                tried[k].inlier_ratio, tried[k].T_target_source});
+      r.alternatives.push_back({sources_[k]->name(), tried[k].valid, tried[k].reason, tried[k].message,
+                                tried[k].overlap, tried[k].inlier_ratio, tried[k].T_target_source});
   r.timings.total_s = seconds_since(t0);
   return r;
 }

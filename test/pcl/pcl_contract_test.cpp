@@ -97,7 +97,8 @@ TYPED_TEST(PclContract, RegistersFromAnArbitraryPose) {
   {
     const Timings& tm = reg.getRegistrationResult().timings;
     double stages = 0;
-    for (const auto& st : tm.stages) stages += st.second;
+    for (const auto& st : tm.stages)  // model_* stages are the breakdown of "model"
+      if (st.first.rfind("model_", 0) != 0) stages += st.second;
     EXPECT_GT(tm.get("prepare"), 0.0);
     EXPECT_GE(tm.total_s, stages * 0.999);
   }

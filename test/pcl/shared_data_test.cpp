@@ -1,6 +1,6 @@
 // The real pairs of ../shared/data (evaluation only; skipped when the folder is absent): the classical path must
-// register every pair but the 25 %-overlap 3DLoMatch one, `valid` must agree with success, and pairs made of
-// clouds from different scenes must come back invalid.
+// register every pair but the 25 %-overlap 3DLoMatch one, the default path every pair the classical one does,
+// `valid` must agree with success, and pairs made of clouds from different scenes must come back invalid.
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -55,9 +55,11 @@ const std::map<std::string, double> kVoxel = {{"indoor", 0.05}, {"indoor-lidar",
 const std::map<std::string, std::pair<double, double>> kSuccess = {
     {"indoor", {15, 0.3}}, {"indoor-lidar", {15, 0.3}}, {"outdoor", {5, 2}}, {"object", {15, 0.03}}};
 
-RegistrationResult run(const std::string& src, const std::string& tgt, double voxel) {
+RegistrationResult run(const std::string& src, const std::string& tgt, double voxel,
+                       FeatureMode features = RegistrationConfig{}.features) {
   RegistrationConfig cfg;
   cfg.voxel_size = voxel;
+  cfg.features = features;
   Registration<pcl::PointXYZ> reg(cfg);
   reg.setInputSource(load_cloud(src));
   reg.setInputTarget(load_cloud(tgt));
@@ -67,21 +69,37 @@ RegistrationResult run(const std::string& src, const std::string& tgt, double vo
 }
 }  // namespace
 
-TEST(SharedData, ClassicalPathRegistersTheRealPairsAndValidAgrees) {
+// The classical path alone, and the default (hybrid: learned with the shipped weights for the voxel, plus FPFH):
+// the default must register every pair the classical path does, and its `valid` must agree with success too.
+TEST(SharedData, ClassicalAndDefaultPathsRegisterTheRealPairsAndValidAgrees) {
   if (!is_dir(IGASA_SHARED_DATA_DIR)) GTEST_SKIP() << "no " << IGASA_SHARED_DATA_DIR;
+  ASSERT_EQ(RegistrationConfig{}.features, FeatureMode::Hybrid);
   const auto pairs = shared_pairs();
   ASSERT_FALSE(pairs.empty());
+  int learned_chosen = 0;
   for (const auto& p : pairs) {
-    const RegistrationResult r = run(p.dir + "/src.pcd", p.dir + "/tgt.pcd", kVoxel.at(p.kind));
     const Eigen::Isometry3d gt = orthonormalize(load_matrix(p.dir + "/gt.txt"));
-    const double rre = rotation_error_deg(r.T_target_source, gt), rte = translation_error(r.T_target_source, gt);
-    const bool ok = rre < kSuccess.at(p.kind).first && rte < kSuccess.at(p.kind).second;
+    const auto success = [&](const RegistrationResult& r) {
+      return rotation_error_deg(r.T_target_source, gt) < kSuccess.at(p.kind).first &&
+             translation_error(r.T_target_source, gt) < kSuccess.at(p.kind).second;
+    };
+    const RegistrationResult c = run(p.dir + "/src.pcd", p.dir + "/tgt.pcd", kVoxel.at(p.kind), FeatureMode::Fpfh);
+    const RegistrationResult h = run(p.dir + "/src.pcd", p.dir + "/tgt.pcd", kVoxel.at(p.kind));
     const bool lomatch = p.dir.find("predator_demo") != std::string::npos;  // 25 % overlap: the learned path's job
     if (!lomatch) {
-      EXPECT_TRUE(ok) << p.dir << ": RRE " << rre << " RTE " << rte;
+      EXPECT_TRUE(success(c)) << p.dir << ": RRE " << rotation_error_deg(c.T_target_source, gt) << " RTE "
+                              << translation_error(c.T_target_source, gt);
     }
-    EXPECT_EQ(r.valid, ok) << p.dir << ": " << to_string(r.reason) << " " << r.message;
+    EXPECT_EQ(c.valid, success(c)) << p.dir << ": " << to_string(c.reason) << " " << c.message;
+    if (success(c)) {
+      EXPECT_TRUE(success(h)) << p.dir << ": default path, pose from " << h.source;
+    }
+    EXPECT_EQ(h.valid, success(h)) << p.dir << ": default path, pose from " << h.source << ": "
+                                   << to_string(h.reason) << " " << h.message;
+    EXPECT_EQ(h.alternatives.size(), 1u) << p.dir;
+    learned_chosen += h.source == "learned";
   }
+  EXPECT_GT(learned_chosen, 0);
 }
 
 TEST(SharedData, CloudsFromDifferentScenesAreInvalid) {

@@ -76,4 +76,10 @@ TEST(Config, BareWeightsNameResolvesToTheShippedFolder) {
   EXPECT_EQ(resolve_weights_path("igasa_outdoor.safetensors"), dir + "igasa_outdoor.safetensors");
   EXPECT_EQ(resolve_weights_path("./mine.safetensors"), "./mine.safetensors");
   EXPECT_EQ(resolve_weights_path("/abs/w.safetensors"), "/abs/w.safetensors");
+  // No file named: the shipped model trained nearest to the voxel (the indoor file below the split).
+  EXPECT_EQ(def, dir + "igasa_indoor.safetensors");
+  EXPECT_EQ(resolve_weights_path("", 0.05), dir + "igasa_indoor.safetensors");
+  EXPECT_EQ(resolve_weights_path("", 0.1), dir + "igasa_indoor.safetensors");
+  EXPECT_EQ(resolve_weights_path("", 0.3), dir + "igasa_outdoor.safetensors");
+  EXPECT_EQ(resolve_weights_path("mine.safetensors", 0.3), dir + "mine.safetensors");
 }

@@ -5,6 +5,7 @@
 
 #include "common/scenes.hpp"
 #include "igasa/core/errors.hpp"
+#include "igasa/model/model.hpp"
 #include "igasa/pipeline/refine.hpp"
 #include "igasa/pipeline/registration.hpp"
 
@@ -44,6 +45,24 @@ class OracleSource : public CorrespondenceSource {
   double outliers_;
   std::string name_;
   int copies_;
+};
+
+/// A source that fails: in describe() (a model error) or in match() (a memory cap).
+class FailingSource : public CorrespondenceSource {
+ public:
+  explicit FailingSource(bool in_describe) : in_describe_(in_describe) {}
+  std::string name() const override { return "failing"; }
+  std::shared_ptr<const Descriptors> describe(const PreparedCloud&, const RegistrationConfig&, Timings&) const override {
+    if (in_describe_) throw std::runtime_error("describe broke");
+    return std::make_shared<Empty>();
+  }
+  PointMatches match(const PreparedCloud&, const Descriptors&, const PreparedCloud&, const Descriptors&,
+                     const RegistrationConfig&, Timings&) const override {
+    throw model::TooManyPointsError("too many superpoints");
+  }
+
+ private:
+  bool in_describe_;
 };
 
 RegistrationConfig cfg() {
@@ -101,6 +120,30 @@ TEST(Pipeline, SeveralSourcesGiveTheValidOnesPose) {
     EXPECT_EQ(r.alternatives[0].source, "noise");
     EXPECT_FALSE(r.alternatives[0].valid);
     EXPECT_GT(r.timings.get("consistency"), 0.0);
+  }
+}
+
+// Hybrid mode: one source failing (its features or its matching) leaves the choice to the others; alone it fails.
+TEST(Pipeline, AFailingSourceDoesNotFailTheOthers) {
+  Cloud src, tgt;
+  Eigen::Isometry3d gt;
+  test::room_pair(1, src, tgt, gt);
+  const auto good = std::make_shared<OracleSource>(gt, 0.5, "good");
+  for (const bool in_describe : {true, false}) {
+    SCOPED_TRACE(in_describe ? "describe" : "match");
+    const auto bad = std::make_shared<FailingSource>(in_describe);
+    const RegistrationResult r = Pipeline(cfg(), {bad, good}).align(src, tgt);
+    ASSERT_TRUE(r.valid) << r.message;
+    EXPECT_EQ(r.source, "good");
+    ASSERT_EQ(r.alternatives.size(), 1u);
+    EXPECT_EQ(r.alternatives[0].source, "failing");
+    EXPECT_EQ(r.alternatives[0].reason, in_describe ? FailureReason::ModelError : FailureReason::TooManyPoints);
+    EXPECT_NE(r.alternatives[0].message.find(in_describe ? "describe broke" : "too many superpoints"),
+              std::string::npos)
+        << r.alternatives[0].message;
+    const RegistrationResult alone = Pipeline(cfg(), {bad}).align(src, tgt);
+    EXPECT_FALSE(alone.valid);
+    EXPECT_EQ(alone.reason, in_describe ? FailureReason::ModelError : FailureReason::TooManyPoints);
   }
 }
 

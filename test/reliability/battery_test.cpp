@@ -431,6 +431,7 @@ TEST(MemoryCap, FeatureEstimateAboveMaxMemoryIsAClearFailure) {
 TEST(MemoryCap, ConsistencyGraphEstimateAboveMaxMemoryIsAClearFailure) {
   // 50000 candidates would make a 10 GB graph; the estimate stops it before the allocation.
   RegistrationConfig cfg;
+  cfg.features = FeatureMode::Fpfh;
   cfg.fpfh.max_candidates = 50000;
   cfg.consistency.max_candidates = 50000;
   cfg.limits.max_memory_mb = 64;

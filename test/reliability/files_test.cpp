@@ -232,7 +232,9 @@ void expect_weights_error(const std::string& name, const std::string& path, cons
   } catch (const WeightsError& e) {
     EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << e.what();
   }
-  Registration<pcl::PointXYZ> reg;  // FPFH, then switching to the bad weights throws and keeps the old config
+  RegistrationConfig fpfh;
+  fpfh.features = FeatureMode::Fpfh;
+  Registration<pcl::PointXYZ> reg(fpfh);  // FPFH, then switching to the bad weights throws and keeps the old config
   EXPECT_THROW(reg.setConfig(cfg), WeightsError);
   EXPECT_EQ(reg.getConfig().features, FeatureMode::Fpfh);
   const Proc r = run_cli({kExample + "src.pcd", kExample + "tgt.pcd", "--features", "learned", "--weights", path}, 60);

@@ -70,6 +70,7 @@ struct AlternativeResult {
   std::string source;                   ///< the source's name ("fpfh", "learned")
   bool valid = false;                   ///< its pose passed validation
   FailureReason reason = FailureReason::NotConverged;  ///< why not valid
+  std::string message;                  ///< human-readable detail of @ref reason
   double overlap = 0.0;                 ///< its estimated overlap (fraction of voxelized source points)
   double inlier_ratio = 0.0;            ///< its inliers / its candidates
   Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();  ///< its pose (m)

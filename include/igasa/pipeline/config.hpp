@@ -76,8 +76,9 @@ struct LimitsConfig {
 struct RegistrationConfig {
   std::string units = "m";       ///< unit of the input coordinates: "m", "cm" or "mm"
   double voxel_size = 0.05;      ///< voxel size in metres (0 = take it from the weights file or auto)
-  FeatureMode features = FeatureMode::Fpfh;  ///< correspondence source
-  std::string weights;           ///< weights file (empty: the default file for the learned path)
+  /// correspondence source; hybrid runs the learned and the FPFH matches through the back end and keeps the better
+  FeatureMode features = FeatureMode::Hybrid;
+  std::string weights;           ///< weights file (empty: the shipped model for voxel_size, default_weights_path)
   int num_threads = 0;           ///< OpenMP threads (0 = all available)
   std::uint64_t seed = 42;       ///< seed of every sampling step (results do not depend on thread count)
   /// run the learned model at voxel_size instead of the voxel stored in the weights: clouds are scaled by

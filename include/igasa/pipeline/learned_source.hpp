@@ -9,12 +9,18 @@
 
 namespace igasa {
 
-/// @brief Default weights file for the learned path: $IGASA_WEIGHTS_DIR, then the install and source trees.
-std::string default_weights_path();
+/// @brief Voxel size (m) from which the default weights are the outdoor LiDAR model (0.3 m) rather than the indoor
+///        one (0.05 m): the geometric mean of the two, so each voxel gets the model trained nearest to its scale.
+constexpr double kOutdoorVoxelSplit = 0.12;
 
-/// @brief The file the `weights` setting names: empty -> default_weights_path(); a bare file name that does not
-///        exist in the working directory -> that name in the shipped weights folder (as for the default); else as given.
-std::string resolve_weights_path(const std::string& configured);
+/// @brief Default weights file for the learned path at @p voxel_size (m): igasa_outdoor.safetensors from
+///        kOutdoorVoxelSplit up (when shipped), else igasa_indoor.safetensors; looked up in $IGASA_WEIGHTS_DIR, then
+///        the install and source trees.
+std::string default_weights_path(double voxel_size = 0.0);
+
+/// @brief The file the `weights` setting names: empty -> default_weights_path(@p voxel_size); a bare file name that
+///        does not exist in the working directory -> that name in the shipped weights folder; else as given.
+std::string resolve_weights_path(const std::string& configured, double voxel_size = 0.0);
 
 /// @brief Builds the learned source from resolve_weights_path(cfg.weights). @throws WeightsError.
 std::shared_ptr<const CorrespondenceSource> make_learned_source(const RegistrationConfig& cfg);

@@ -53,7 +53,9 @@ class CorrespondenceSource {
 /// @brief A cloud prepared and described by every source of a pipeline (immutable, shareable).
 struct PreparedInput {
   PreparedCloud cloud;                                   ///< voxelized cloud and its checks
-  std::vector<std::shared_ptr<const Descriptors>> desc;  ///< one per source (null when the cloud is unusable)
+  std::vector<std::shared_ptr<const Descriptors>> desc;  ///< one per source (null: the cloud or that source failed)
+  /// one per source when desc is: why that source could not describe the cloud (reason None: it could)
+  std::vector<std::pair<FailureReason, std::string>> desc_failure;
   Timings timings;                                       ///< time spent preparing and describing
 };
 
