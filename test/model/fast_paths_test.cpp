@@ -1,5 +1,6 @@
 // The speed paths of the forward pass at the shipped width (d = 128, 4 heads: the fused GSE + RPE kernel with its
 // four-head lane tree), the two-cloud thread split, and the pipeline's pre-voxelized entry to the preprocessing.
+#include "common/threads.hpp"
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -14,25 +15,13 @@
 using igasa::model::ForwardOptions;
 using igasa::model::ForwardResult;
 using igasa::model::Model;
+using igasa::test::with_threads;
 namespace nn = igasa::nn;
 
 namespace {
 bool same_bits(const nn::Tensor& a, const nn::Tensor& b) {
   return a.shape() == b.shape() &&
          std::memcmp(a.data(), b.data(), static_cast<std::size_t>(a.numel()) * sizeof(float)) == 0;
-}
-
-template <typename F>
-void threads(int n, F f) {
-#ifdef _OPENMP
-  const int old = omp_get_max_threads();
-  omp_set_num_threads(n);
-  f();
-  omp_set_num_threads(old);
-#else
-  (void)n;
-  f();
-#endif
 }
 
 std::shared_ptr<const Model> shipped_width_model() {
@@ -62,9 +51,9 @@ TEST(FastPaths, ShippedWidthIsBitIdenticalForOneAndTwoThreads) {
   const igasa::Cloud s = testutil::room(6000, 23, 0.0, Eigen::Vector3f::Zero(), 2.f);
   const igasa::Cloud t = testutil::room(7000, 24, 0.5, Eigen::Vector3f(0.2f, 0.1f, 0.f), 2.f);
   ForwardResult a, b, c;
-  threads(1, [&] { a = m->forward(s, t); });
-  threads(2, [&] { b = m->forward(s, t); });  // the two clouds side by side
-  threads(3, [&] { c = m->forward(s, t); });  // one cloud after the other, every op on a team of three
+  with_threads(1, [&] { a = m->forward(s, t); });
+  with_threads(2, [&] { b = m->forward(s, t); });  // the two clouds side by side
+  with_threads(3, [&] { c = m->forward(s, t); });  // one cloud after the other, every op on a team of three
   for (const ForwardResult* r : {&b, &c}) {
     EXPECT_TRUE(same_bits(a.src.phi, r->src.phi));
     EXPECT_TRUE(same_bits(a.tgt.phi, r->tgt.phi));
@@ -100,7 +89,7 @@ TEST(FastPaths, EncodedCloudsGiveTheForwardResult) {
     const igasa::Pyramid ps = m->preprocess(testutil::room(4000, seed, 0.7, Eigen::Vector3f(0.1f, 0.f, 0.f), 2.f));
     for (int n : {1, 2}) {
       ForwardResult full, cached, pair;
-      threads(n, [&] {
+      with_threads(n, [&] {
         full = m->forward_pyramids(ps, pt);
         cached = m->forward_encoded(*m->encode_cloud(ps), *tgt);
         const auto both = m->encode_clouds(ps, pt);

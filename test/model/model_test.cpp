@@ -1,4 +1,5 @@
 // The forward pass with random weights: loading checks, shapes, rewrites vs exact paths, determinism, caps.
+#include "common/threads.hpp"
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -15,6 +16,7 @@ using igasa::model::ForwardOptions;
 using igasa::model::ForwardResult;
 using igasa::model::Model;
 using igasa::model::ModelConfig;
+using igasa::test::with_threads;
 
 namespace {
 bool bit_equal(const nn::Tensor& a, const nn::Tensor& b) {
@@ -35,18 +37,6 @@ const igasa::Cloud& tgt_cloud() {
   return c;
 }
 
-template <typename F>
-void with_threads(int n, F f) {
-#ifdef _OPENMP
-  const int old = omp_get_max_threads();
-  omp_set_num_threads(n);
-  f();
-  omp_set_num_threads(old);
-#else
-  (void)n;
-  f();
-#endif
-}
 }  // namespace
 
 TEST(ModelConfig, JsonRoundTripAndStrictKeys) {

@@ -1,6 +1,7 @@
 #pragma once
 // Naive reference implementations (plain loops, double accumulation) of the nn ops, and test helpers.
 
+#include "common/threads.hpp"
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -17,6 +18,7 @@
 
 namespace naive {
 
+using igasa::test::with_threads;
 using igasa::Cloud;
 using igasa::NeighborList;
 using igasa::nn::Shape;
@@ -39,19 +41,6 @@ inline Cloud random_cloud(std::size_t n, std::uint32_t seed, float extent = 1.f)
 }
 
 // Runs f with n OpenMP threads (no-op without OpenMP).
-template <typename F>
-void with_threads(int n, F f) {
-#ifdef _OPENMP
-  const int old = omp_get_max_threads();
-  omp_set_num_threads(n);
-  f();
-  omp_set_num_threads(old);
-#else
-  (void)n;
-  f();
-#endif
-}
-
 inline bool bit_equal(const Tensor& a, const Tensor& b) {
   if (a.shape() != b.shape()) return false;
   for (std::int64_t i = 0; i < a.numel(); ++i) {
