@@ -103,7 +103,9 @@ const std::vector<std::pair<std::string, Section>>& schema() {
          field(&RegistrationConfig::validation, &ValidationConfig::min_information_eigenvalue)}}},
       {"limits", {{"max_input_points", field(&RegistrationConfig::limits, &LimitsConfig::max_input_points)},
                   {"max_voxel_points", field(&RegistrationConfig::limits, &LimitsConfig::max_voxel_points)},
-                  {"max_memory_mb", field(&RegistrationConfig::limits, &LimitsConfig::max_memory_mb)}}},
+                  {"max_memory_mb", field(&RegistrationConfig::limits, &LimitsConfig::max_memory_mb)},
+                  {"learned_max_superpoints",
+                   field(&RegistrationConfig::limits, &LimitsConfig::learned_max_superpoints)}}},
   };
   return s;
 }
@@ -162,6 +164,7 @@ void RegistrationConfig::validate() const {
   require(validation.min_uniqueness >= 1.0, "validation.min_uniqueness must be >= 1");
   require(limits.max_input_points > 0 && limits.max_voxel_points > 0 && limits.max_memory_mb > 0,
           "limits must be > 0");
+  require(limits.learned_max_superpoints >= 0, "limits.learned_max_superpoints must be >= 0 (0 = no crop)");
 }
 
 namespace {

@@ -57,7 +57,7 @@ class LearnedSource : public CorrespondenceSource {
       : model_(std::move(m)), scale_(scale) {}
   std::string name() const override { return "learned"; }
 
-  std::shared_ptr<const Descriptors> describe(const PreparedCloud& c, const RegistrationConfig&,
+  std::shared_ptr<const Descriptors> describe(const PreparedCloud& c, const RegistrationConfig& cfg,
                                               Timings& timings) const override {
     const auto t0 = std::chrono::steady_clock::now();
     auto d = std::make_shared<LearnedDescriptors>();
@@ -72,6 +72,11 @@ class LearnedSource : public CorrespondenceSource {
     } else {
       d->level0 = model_->stride_cap(c.voxel == v0 ? c.points : voxel_downsample(c.raw, v0));
     }
+    // A scan far larger than the training crops (a dense LiDAR sweep, a whole room) keeps its central region for
+    // the network: attention is quadratic in the superpoints. The other sources still see the whole cloud.
+    const auto& mc = model_->config();
+    d->level0 = crop_to_cells(d->level0, v0 * std::ldexp(1.0, mc.minor_level),
+                              static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints)));
     // Every pyramid level is a voxel grid of the previous one, so a non-empty level 0 gives non-empty levels.
     if (d->level0.empty())
       throw InputError("the cloud is too small for the learned model's pyramid (an empty level at voxel " +

@@ -36,6 +36,8 @@ TEST(Config, UnknownKeyIsAnErrorNamingTheKey) {
 
 TEST(Config, WrongTypesAndRangesAreErrors) {
   EXPECT_THROW(parse_config("voxel_size: abc\n"), ConfigError);
+  EXPECT_THROW(parse_config("limits:\n  learned_max_superpoints: -1\n"), ConfigError);
+  EXPECT_EQ(parse_config("limits:\n  learned_max_superpoints: 0\n").limits.learned_max_superpoints, 0);
   EXPECT_THROW(parse_config("voxel_size: -1\n"), ConfigError);
   EXPECT_THROW(parse_config("units: inch\n"), ConfigError);
   EXPECT_THROW(parse_config("features: magic\n"), ConfigError);

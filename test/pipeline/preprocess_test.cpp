@@ -46,6 +46,36 @@ TEST(VoxelGrid, HugeCoordinatesDoNotOverflow) {
   EXPECT_EQ(voxel_downsample(c, 0.05).size(), 3u);
 }
 
+// The learned path's superpoint cap: a cloud on a 20 x 20 grid of 1 m cells keeps the central block of cells.
+TEST(CropToCells, KeepsTheCentralRegionUpToTheCapInOriginalOrder) {
+  Cloud c;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0.f, 20.f);
+  for (int i = 0; i < 4000; ++i) c.push_back({u(rng), u(rng), 0.f});
+  ASSERT_GT(voxel_downsample(c, 1.0).size(), 390u);
+  EXPECT_EQ(crop_to_cells(c, 1.0, 0).size(), c.size());    // 0 = never crop
+  EXPECT_EQ(crop_to_cells(c, 1.0, 400).size(), c.size());  // under the cap: unchanged
+  const Cloud k = crop_to_cells(c, 1.0, 100);
+  ASSERT_FALSE(k.empty());
+  EXPECT_LE(voxel_downsample(k, 1.0).size(), 100u);
+  EXPECT_GE(voxel_downsample(k, 1.0).size(), 90u);  // as many points as the cap allows, not far fewer
+  // in original order, and the nearest to the median (about (10, 10)) are all in
+  std::size_t j = 0;
+  float far_kept = 0.f;
+  for (const auto& p : k) {
+    while (j < c.size() && c[j] != p) ++j;
+    ASSERT_LT(j, c.size()) << "a kept point is not in order";
+    far_kept = std::max(far_kept, (p - Eigen::Vector3f(10.f, 10.f, 0.f)).norm());
+  }
+  EXPECT_LT(far_kept, 7.5f);  // 100 cells of 1 m around the centre: a disc of radius ~5.6 m
+  for (const auto& p : c) {
+    if ((p - Eigen::Vector3f(10.f, 10.f, 0.f)).norm() < 4.f) {
+      EXPECT_NE(std::find(k.begin(), k.end(), p), k.end());
+    }
+  }
+  EXPECT_EQ(crop_to_cells(c, 1.0, 100), k);  // deterministic
+}
+
 TEST(KdTree, KnnAndRadiusMatchBruteForce) {
   const Cloud pts = test::room_scene(4, 0.1f);
   const KdTree tree(pts);

@@ -70,6 +70,10 @@ struct LimitsConfig {
   long long max_input_points = 20000000;  ///< per cloud, raw input; above it fail with TooManyPoints
   long long max_voxel_points = 200000;    ///< per cloud after voxelization; above it fail with TooManyPoints
   double max_memory_mb = 4096.0;          ///< estimated working memory cap (MiB)
+  /// minor-level nodes (superpoints) per cloud the network attends over (its attention is quadratic in them, and
+  /// it was trained on crops of about 300-1000): a cloud with more is cropped, for the learned path only, to the
+  /// region around its median point that has this many. 0 = never crop.
+  long long learned_max_superpoints = 1500;
 };
 
 /// @brief The whole configuration of one registration pipeline.
