@@ -302,7 +302,9 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     return r;
   }
   // Several sources (hybrid): each one's matches go through the whole back end on their own, and the pose is
-  // chosen by a source-independent rule: a valid result over an invalid one, then the larger geometric overlap.
+  // chosen as: a valid result over an invalid one; of two valid ones the larger geometric overlap; of invalid
+  // ones the first source's (the learned one: on the gate's pairs neither overlap nor the support among all
+  // candidates told the right pose of two invalid ones better than that).
   // Pooling the candidate sets instead lets the larger, noisier set (FPFH's 5000 against ~1000 learned matches
   // at a few % inliers) outvote the better one in the seeding stage; choosing keeps the better of the two.
   std::vector<RegistrationResult> tried(sources_.size(), r);
@@ -323,7 +325,7 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     }
     const auto& a = tried[k];
     const auto& b = tried[best];
-    if (a.valid != b.valid ? a.valid : a.overlap > b.overlap) best = k;
+    if (a.valid != b.valid ? a.valid : a.valid && a.overlap > b.overlap) best = k;
   }
   Timings all = r.timings;
   r = std::move(tried[best]);
