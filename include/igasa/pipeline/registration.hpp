@@ -3,9 +3,10 @@
 /// @brief igasa::Pipeline: clouds in, RegistrationResult out. PCL-free; the PCL class is a thin layer over it.
 ///
 /// Flow: units -> metres, drop NaN/Inf (and coordinates beyond 1e9 m) -> memory estimate vs limits -> voxel grid ->
-/// per-cloud descriptors (each correspondence source) -> putative matches (union of sources) -> T_init by
-/// compatibility-graph seeding -> geometric top-k (S_geo) -> IGAR -> optional point-to-plane ICP -> validation.
-/// Every data-dependent failure is a result with a reason.
+/// per-cloud descriptors (each correspondence source) -> putative matches of each source -> T_init by
+/// compatibility-graph seeding -> geometric top-k (S_geo) -> IGAR -> optional point-to-plane ICP -> validation;
+/// with several sources (hybrid) that back end runs once per source and the valid (then larger-overlap) pose is
+/// kept. Every data-dependent failure is a result with a reason.
 
 #include <memory>
 #include <string>
