@@ -1,7 +1,6 @@
 // igasa as a benchmark method: the public PCL class, exactly as a user calls it.
 
 #include <chrono>
-#include <fstream>
 #include <memory>
 
 #include "igasa/bench/methods.hpp"
@@ -19,14 +18,12 @@ RegistrationConfig make_config(const std::string& features, const MethodParams& 
   cfg.num_threads = p.threads;
   cfg.seed = p.seed;
   cfg.units = "m";
-  // As the shipped configs do: LiDAR pairs use the outdoor weights when they ship; other scales run the room-scale
-  // model at the pair's voxel (config/object.yaml's allow_geometry_override). An explicit weights file is kept.
-  if (cfg.features != FeatureMode::Fpfh && cfg.weights.empty()) {
-    const bool lidar = p.kind == "outdoor";
-    const std::string outdoor = resolve_weights_path("igasa_outdoor.safetensors");
-    if (lidar && std::ifstream(outdoor).good()) cfg.weights = outdoor;
-    else if (p.kind != "indoor") cfg.allow_geometry_override = true;
-  }
+  // As the shipped configs do: the default weights for the pair's voxel (the outdoor model for LiDAR when it ships);
+  // where that is the room-scale model but the pair is not a room, it runs at the pair's voxel (config/object.yaml's
+  // allow_geometry_override). An explicit weights file is kept.
+  if (cfg.features != FeatureMode::Fpfh && cfg.weights.empty() && p.kind != "indoor" &&
+      default_weights_path(cfg.voxel_size) == default_weights_path())
+    cfg.allow_geometry_override = true;
   return cfg;
 }
 

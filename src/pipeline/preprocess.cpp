@@ -320,7 +320,8 @@ Pyramid build_pyramid(const Cloud& level0, double voxel0, int levels, double rad
   return p;
 }
 
-// Cells only grow with more points, so the count is found by bisection; ties in distance go to the lower index.
+// Cells only grow with more points, so the count is found by bisection over prefixes of the points in distance
+// order (the cell count does not depend on order); ties in distance go to the lower index.
 Cloud crop_to_cells(const Cloud& pts, double cell, std::size_t cap) {
   if (cap == 0 || voxel_downsample(pts, cell).size() <= cap) return pts;
   Eigen::Vector3f med;
@@ -333,22 +334,22 @@ Cloud crop_to_cells(const Cloud& pts, double cell, std::size_t cap) {
   std::vector<std::pair<float, int>> by(pts.size());
   for (std::size_t i = 0; i < pts.size(); ++i) by[i] = {(pts[i] - med).squaredNorm(), static_cast<int>(i)};
   std::sort(by.begin(), by.end());
-  auto first = [&](std::size_t k) {
-    std::vector<int> idx(k);
-    for (std::size_t i = 0; i < k; ++i) idx[i] = by[i].second;
-    std::sort(idx.begin(), idx.end());
-    Cloud out(k);
-    for (std::size_t i = 0; i < k; ++i) out[i] = pts[static_cast<std::size_t>(idx[i])];
-    return out;
-  };
-  std::size_t lo = 1, hi = pts.size();  // cells(first(lo)) <= cap < cells(first(hi))
+  Cloud near(pts.size());
+  for (std::size_t i = 0; i < by.size(); ++i) near[i] = pts[static_cast<std::size_t>(by[i].second)];
+  std::size_t lo = 1, hi = pts.size();  // cells(first lo) <= cap < cells(first hi)
   while (hi - lo > 1) {
     const std::size_t mid = lo + (hi - lo) / 2;
-    if (voxel_downsample(first(mid), cell).size() <= cap) lo = mid;
-    else hi = mid;
+    if (voxel_downsample(Cloud(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(mid)), cell).size() <= cap)
+      lo = mid;
+    else
+      hi = mid;
   }
-  return first(lo);
+  std::vector<int> idx(lo);
+  for (std::size_t i = 0; i < lo; ++i) idx[i] = by[i].second;
+  std::sort(idx.begin(), idx.end());  // back to the original order
+  Cloud out(lo);
+  for (std::size_t i = 0; i < lo; ++i) out[i] = pts[static_cast<std::size_t>(idx[i])];
+  return out;
 }
-
 
 }  // namespace igasa

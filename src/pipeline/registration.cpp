@@ -295,13 +295,7 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   std::size_t working = 0;
   for (const auto& f : failure) working += f.first == FailureReason::None;
   if (working == 0) return finish(failure.front().first, failure.front().second);
-  if (sources_.size() == 1) {  // working == 1 here
-    solve(std::move(per_source[0]), src, tgt, r);
-    r.source = sources_[0]->name();
-    r.timings.total_s = seconds_since(t0);
-    return r;
-  }
-  // Several sources (hybrid): each one's matches go through the whole back end on their own, and the pose is
+  // Each source's matches go through the whole back end on their own; with several sources (hybrid) the pose is
   // chosen as: a valid result over an invalid one; of two valid ones the larger geometric overlap; of invalid
   // ones the first source's (the learned one: on the gate's pairs neither overlap nor the support among all
   // candidates told the right pose of two invalid ones better than that).
