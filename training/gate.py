@@ -32,7 +32,7 @@ the decision to training/LOG.md; the decision is in the report and JSON in every
 
 Outputs: Markdown (stdout and --report, default training/gate_report.md) and JSON (--json-out, default
 training/gate_report.json, with every run). Results are cached in training/data_cache/gate_<kind>/results.json
-keyed by the sha256 of the CLI binary and of the weights, pair, pose, voxel and threads (a timeout is retried under
+keyed by the sha256 of the CLI binary, of the weights and of the kind's config file, pair, pose, voxel and threads (a timeout is retried under
 a longer --timeout), so a later gate re-runs only what changed (the candidate and hybrid); --no-cache ignores it.
 """
 from __future__ import annotations
@@ -61,6 +61,10 @@ KIND_VOXEL = {"indoor": 0.05, "indoor-lidar": 0.1, "outdoor": 0.3, "object": 0.0
 # (max RRE deg, max RTE m) per kind.
 KIND_SUCCESS = {"indoor": (15.0, 0.3), "indoor-lidar": (15.0, 0.3), "outdoor": (5.0, 2.0), "object": (15.0, 0.03)}
 MODEL_REAL_KINDS = {"indoor": ["indoor", "object"], "outdoor": ["outdoor"]}
+# Each kind runs with the configuration the product ships for it (config/*.yaml), as a user would; --features,
+# --weights and --voxel on the command line override it. object.yaml runs the room-scale model at the object voxel.
+KIND_CONFIG = {"indoor": "indoor_rgbd.yaml", "indoor-lidar": "indoor_rgbd.yaml", "outdoor": "outdoor_lidar.yaml",
+               "object": "object.yaml"}
 FMR_TAU = 0.05
 CLASSES = (("ov>=30%", 0.30, 1.01), ("ov10-30%", 0.10, 0.30))
 
@@ -291,9 +295,14 @@ def select_limited(pairs, n):
 
 
 # ------------------------------------------------------------------------------------------------ running
+def kind_config(kind: str) -> str:
+    return os.path.join(REPO, "config", KIND_CONFIG[kind])
+
+
 def run_one(a, binary, p, features, weights):
     cmd = ["nice", "-n", str(a.nice_children), binary, os.path.join(p.dir, "src.pcd"),
-           os.path.join(p.dir, "tgt.pcd"), "--features", features, "--voxel", repr(p.voxel), "--gt",
+           os.path.join(p.dir, "tgt.pcd"), "--config", kind_config(p.kind), "--features", features,
+           "--voxel", repr(p.voxel), "--gt",
            os.path.join(p.dir, "gt.txt"), "--json", "--threads", str(a.threads)]
     if weights:
         cmd += ["--weights", weights]
@@ -445,6 +454,8 @@ def markdown(info, metrics, method_names, decision):
              + (f", --limit {info['limit']}" if info['limit'] else "") +
              f"; per-pair timeout {info['timeout_s']} s, {info['threads']} thread(s); "
              f"{info['cached_runs']} of {info['total_runs']} runs from the cache")
+    L.append("- configuration per kind (the shipped config/*.yaml; --features, --weights, --voxel override it): " +
+             ", ".join(f"{k} `config/{v}`" for k, v in KIND_CONFIG.items()))
     L.append("- success: indoor RRE < 15 deg & RTE < 0.3 m; object RRE < 15 deg & RTE < 0.03 m; outdoor RRE < 5 deg "
              "& RTE < 2 m. IR = mean gt_inlier_ratio of the candidate correspondences (0 for failed runs); "
              "FMR = pairs with IR > 5 %; agree = valid flag equals success; FV = valid but wrong; "
@@ -594,6 +605,7 @@ def main(argv=None):
 
     register = find_binary(a.register, "igasa_register", ".")
     register_sha = sha256_file(register)
+    config_sha = {k: sha256_file(kind_config(k))[:16] for k in KIND_CONFIG}
     wanted = [m.strip() for m in a.methods.split(",") if m.strip()]
     bad = set(wanted) - {"candidate", "shipped", "random-init", "fpfh", "hybrid"}
     if bad or "candidate" not in wanted:
@@ -679,7 +691,7 @@ def main(argv=None):
         for m, (features, w) in methods.items():
             k += 1
             key = "|".join([register_sha[:16], features, wsha.get(w, "-")[:16] if w else "-", p.key(),
-                            repr(p.voxel), str(a.threads)])
+                            repr(p.voxel), str(a.threads), config_sha[p.kind]])
             hit = cache.get(key)
             if hit and hit["status"] == "timeout" and hit.get("timeout_s", 0) < a.timeout:
                 hit = None  # a longer limit now: try again

@@ -103,6 +103,26 @@ double auto_voxel(const Cloud& pts, std::size_t target) {
   return v;
 }
 
+/// Runs one correspondence source's stage (`what`: "features" or "matching") and maps what it throws to the reason
+/// that leaves the choice to the other sources; configuration and weights errors are the caller's and propagate.
+template <class F>
+std::pair<FailureReason, std::string> source_stage(const std::string& name, const char* what, F&& f) {
+  try {
+    f();
+    return {FailureReason::None, ""};
+  } catch (const WeightsError&) {
+    throw;
+  } catch (const ConfigError&) {
+    throw;
+  } catch (const InputError& e) {
+    return {FailureReason::TooFewPoints, name + ": " + e.what()};
+  } catch (const model::TooManyPointsError& e) {
+    return {FailureReason::TooManyPoints, name + ": " + e.what()};
+  } catch (const std::exception& e) {
+    return {FailureReason::ModelError, name + " " + what + " failed: " + e.what()};
+  }
+}
+
 }  // namespace
 
 Eigen::Isometry3d to_units(const Eigen::Isometry3d& T_m, double s) {
@@ -201,24 +221,10 @@ std::shared_ptr<const PreparedInput> Pipeline::prepare(const Cloud& cloud_units)
   // mode the others still register it (e.g. the network's memory cap on a large scan, FPFH unaffected).
   std::size_t failed = 0;
   for (const auto& src : sources_) {
-    std::pair<FailureReason, std::string> why{FailureReason::None, ""};
-    try {
-      out->desc.push_back(src->describe(pc, cfg_, out->timings));
-    } catch (const WeightsError&) {
-      throw;
-    } catch (const ConfigError&) {
-      throw;
-    } catch (const InputError& e) {
-      why = {FailureReason::TooFewPoints, src->name() + ": " + e.what()};
-    } catch (const model::TooManyPointsError& e) {
-      why = {FailureReason::TooManyPoints, src->name() + ": " + e.what()};
-    } catch (const std::exception& e) {
-      why = {FailureReason::ModelError, src->name() + " features failed: " + e.what()};
-    }
-    if (why.first != FailureReason::None) {
-      out->desc.push_back(nullptr);
-      ++failed;
-    }
+    std::shared_ptr<const Descriptors> d;
+    auto why = source_stage(src->name(), "features", [&] { d = src->describe(pc, cfg_, out->timings); });
+    out->desc.push_back(std::move(d));
+    if (why.first != FailureReason::None) ++failed;
     out->desc_failure.push_back(std::move(why));
   }
   if (failed == sources_.size()) {
@@ -280,17 +286,9 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
       failure[k] = {f.first, (!S.desc[k] ? "source: " : "target: ") + f.second};
       continue;
     }
-    try {
+    failure[k] = source_stage(sources_[k]->name(), "matching", [&] {
       per_source[k] = sources_[k]->match(src, *S.desc[k], tgt, *T.desc[k], cfg_, r.timings);
-    } catch (const WeightsError&) {
-      throw;
-    } catch (const ConfigError&) {
-      throw;
-    } catch (const model::TooManyPointsError& e) {
-      failure[k] = {FailureReason::TooManyPoints, sources_[k]->name() + ": " + e.what()};
-    } catch (const std::exception& e) {
-      failure[k] = {FailureReason::ModelError, sources_[k]->name() + " matching failed: " + e.what()};
-    }
+    });
   }
   std::size_t working = 0;
   for (const auto& f : failure) working += f.first == FailureReason::None;
