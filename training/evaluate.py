@@ -34,6 +34,21 @@ from igasa.model import pyramid_to_torch  # noqa: E402
 KEYS = ("coarse_ir", "coarse_ir_ov", "fine_ir", "dense_ir")
 
 
+def stored_overlap(ref):
+    """The pair's overlap as its meta.json states it (igasa_synth: src@2v; shared pairs: `overlap`), else None."""
+    path = os.path.join(os.path.dirname(ref.src), "meta.json") if ref.src else ""
+    if not path or not os.path.isfile(path):
+        return None
+    try:
+        with open(path) as f:
+            o = json.load(f).get("overlap")
+    except (OSError, ValueError):
+        return None
+    if isinstance(o, dict):
+        o = o.get("src@2v")
+    return float(o) if isinstance(o, (int, float)) else None
+
+
 @torch.no_grad()
 def evaluate(weights, refs, rotations, repeats, crop_points, seed, small_deg=30.0):
     """{rotation: {metric: mean}} for one weights file (plus the per-sample values under 'samples')."""
@@ -42,9 +57,11 @@ def evaluate(weights, refs, rotations, repeats, crop_points, seed, small_deg=30.
     cfg = model.cfg
     out = {}
     loaded = [r.load() for r in refs]
+    overlaps = [stored_overlap(r) for r in refs]
     for mode in rotations:
         mode_id = zlib.crc32(mode.encode())
         acc = {k: [] for k in KEYS}
+        samples = []
         for i, (s, t, T) in enumerate(loaded):
             for rep in range(repeats):
                 rng = np.random.default_rng((seed, 99991, i, rep, mode_id))
@@ -54,8 +71,11 @@ def evaluate(weights, refs, rotations, repeats, crop_points, seed, small_deg=30.
                 m = Lo.metrics(res, smp, cfg)
                 for k in KEYS:
                     acc[k].append(m[k])
+                samples.append({"pair": refs[i].name, "repeat": rep, "overlap": overlaps[i],
+                                **{k: float(m[k]) for k in KEYS}})
         out[mode] = {k: float(np.mean(v)) for k, v in acc.items()}
         out[mode]["n"] = len(acc[KEYS[0]])
+        out[mode]["samples"] = samples
     return out, cfg
 
 
@@ -72,6 +92,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--per-pair", action="store_true", help="also print every sample (pair, repeat, overlap, metrics)")
     a = ap.parse_args(argv)
     torch.set_num_threads(a.threads)
     pp.set_num_threads(a.threads)
@@ -87,6 +108,11 @@ def main(argv=None):
             per.update(r)
         results[w] = {"kpconv_frame": cfg["kpconv_frame"], **per}
         for mode, m in per.items():
+            if a.per_pair:
+                for smp in m["samples"]:
+                    ov = "-" if smp["overlap"] is None else f"{smp['overlap']:.2f}"
+                    print(f"  {mode:5s} {smp['pair']:<24} rep {smp['repeat']} overlap {ov:>4} " +
+                          " ".join(f"{k} {smp[k]:.4f}" for k in KEYS))
             print(f"{w} [{cfg['kpconv_frame']}] {mode:5s} n={m['n']:3d} " +
                   " ".join(f"{k} {m[k]:.4f}" for k in KEYS), flush=True)
     if a.json:
