@@ -32,8 +32,9 @@ the decision to training/LOG.md; the decision is in the report and JSON in every
 
 Outputs: Markdown (stdout and --report, default training/gate_report.md) and JSON (--json-out, default
 training/gate_report.json, with every run). Results are cached in training/data_cache/gate_<kind>/results.json
-keyed by the sha256 of the CLI binary, of the weights and of the kind's config file, pair, pose, voxel and threads (a timeout is retried under
-a longer --timeout), so a later gate re-runs only what changed (the candidate and hybrid); --no-cache ignores it.
+keyed by the sha256 of the CLI binary, of the weights and of the kind's config file, pair, pose, voxel and threads
+(a timeout is retried under a longer --timeout), so a later gate re-runs only what changed (the candidate and
+hybrid); --no-cache ignores it.
 """
 from __future__ import annotations
 
@@ -302,8 +303,7 @@ def kind_config(kind: str) -> str:
 def run_one(a, binary, p, features, weights):
     cmd = ["nice", "-n", str(a.nice_children), binary, os.path.join(p.dir, "src.pcd"),
            os.path.join(p.dir, "tgt.pcd"), "--config", kind_config(p.kind), "--features", features,
-           "--voxel", repr(p.voxel), "--gt",
-           os.path.join(p.dir, "gt.txt"), "--json", "--threads", str(a.threads)]
+           "--voxel", repr(p.voxel), "--gt", os.path.join(p.dir, "gt.txt"), "--json", "--threads", str(a.threads)]
     if weights:
         cmd += ["--weights", weights]
     env = dict(os.environ, OMP_NUM_THREADS=str(a.threads))
