@@ -76,6 +76,8 @@ const std::vector<std::pair<std::string, Section>>& schema() {
                 {"matching", field(&RegistrationConfig::fpfh, &FpfhConfig::matching)},
                 {"ratio", field(&RegistrationConfig::fpfh, &FpfhConfig::ratio)},
                 {"max_candidates", field(&RegistrationConfig::fpfh, &FpfhConfig::max_candidates)}}},
+      {"learned", {{"coarse_topk", field(&RegistrationConfig::learned, &LearnedConfig::coarse_topk)},
+                   {"coarse_temperature", field(&RegistrationConfig::learned, &LearnedConfig::coarse_temperature)}}},
       {"consistency",
        {{"sigma_factor", field(&RegistrationConfig::consistency, &ConsistencyConfig::sigma_factor)},
         {"inlier_factor", field(&RegistrationConfig::consistency, &ConsistencyConfig::inlier_factor)},
@@ -146,6 +148,10 @@ void RegistrationConfig::validate() const {
           "fpfh.matching must be mutual, forward or union");
   require(fpfh.ratio > 0 && fpfh.ratio <= 1.0, "fpfh.ratio must be in (0, 1]");
   require(fpfh.max_candidates >= 3, "fpfh.max_candidates must be >= 3");
+  require(learned.coarse_topk >= 0 && learned.coarse_topk <= 1000000, "learned.coarse_topk must be in [0, 1e6]");
+  require(std::isfinite(learned.coarse_temperature) && learned.coarse_temperature > 0 &&
+              learned.coarse_temperature <= 10,
+          "learned.coarse_temperature must be in (0, 10]");
   require(consistency.sigma_factor > 0 && consistency.inlier_factor > 0, "consistency factors must be > 0");
   require(consistency.num_seeds >= 1 && consistency.seed_k >= 2, "consistency.num_seeds >= 1 and seed_k >= 2");
   require(consistency.max_candidates >= 3 && consistency.max_candidates <= 50000,

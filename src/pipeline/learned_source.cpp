@@ -153,16 +153,64 @@ class LearnedSource : public CorrespondenceSource {
     }
     std::vector<std::pair<int, int>> pairs;
     std::vector<float> score;  // cosine similarity
-    for (int i = 0; i < ns; ++i)
-      if (st_nn[static_cast<std::size_t>(i)] >= 0) {
-        pairs.emplace_back(i, st_nn[static_cast<std::size_t>(i)]);
-        score.push_back(st_cos[static_cast<std::size_t>(i)]);
+    const int topk = cfg.learned.coarse_topk;
+    if (topk > 0 && ns > 0 && nt > 0) {
+      // The K pairs of highest dual-softmax probability, the score the coarse loss trains: a node outside the
+      // overlap has no distinct partner, so its row and column softmaxes are flat and it drops out, where the
+      // nearest-both-ways set keeps one pair per node whatever the overlap. Measured (training/LOG.md): K = 128
+      // lifts the coarse inlier ratio of the gate's synthetic pairs below 30 % overlap from 0.12 to 0.28 and
+      // predator_demo's from 0.023 to 0.11, but fewer true fine matches survive, so no more pairs register.
+      const double inv_t = 1.0 / cfg.learned.coarse_temperature;
+      std::vector<double> lse_r(static_cast<std::size_t>(ns)), lse_c(static_cast<std::size_t>(nt), 0.0);
+      for (int i = 0; i < ns; ++i) {  // log-sum-exp rows (max-shifted by the row's best cosine)
+        const float* r = sim.row(i);
+        const double mx = st_cos[static_cast<std::size_t>(i)] * inv_t;
+        double acc = 0;
+        for (int j = 0; j < nt; ++j) acc += std::exp(r[j] * inv_t - mx);
+        lse_r[static_cast<std::size_t>(i)] = mx + std::log(acc);
       }
-    for (int j = 0; j < nt; ++j) {
-      const int i = ts_nn[static_cast<std::size_t>(j)];
-      if (i >= 0 && st_nn[static_cast<std::size_t>(i)] != j) {
+      for (int i = 0; i < ns; ++i) {  // columns, shifted by the column's best cosine, in a fixed order
+        const float* r = sim.row(i);
+        for (int j = 0; j < nt; ++j) {
+          const std::size_t c = static_cast<std::size_t>(j);
+          lse_c[c] += std::exp(r[j] * inv_t - ts_cos[c] * inv_t);
+        }
+      }
+      for (int j = 0; j < nt; ++j) {
+        const std::size_t c = static_cast<std::size_t>(j);
+        lse_c[c] = ts_cos[c] * inv_t + std::log(lse_c[c]);
+      }
+      std::vector<std::pair<double, long long>> logp;  // (log P, i * nt + j)
+      logp.reserve(static_cast<std::size_t>(ns) * nt);
+      for (int i = 0; i < ns; ++i) {
+        const float* r = sim.row(i);
+        for (int j = 0; j < nt; ++j)
+          logp.emplace_back(
+              2.0 * r[j] * inv_t - lse_r[static_cast<std::size_t>(i)] - lse_c[static_cast<std::size_t>(j)],
+              static_cast<long long>(i) * nt + j);
+      }
+      const std::size_t k = std::min(logp.size(), static_cast<std::size_t>(topk));
+      auto better = [](const std::pair<double, long long>& a, const std::pair<double, long long>& b) {
+        return a.first > b.first || (a.first == b.first && a.second < b.second);
+      };
+      std::partial_sort(logp.begin(), logp.begin() + static_cast<std::ptrdiff_t>(k), logp.end(), better);
+      for (std::size_t e = 0; e < k; ++e) {
+        const int i = static_cast<int>(logp[e].second / nt), j = static_cast<int>(logp[e].second % nt);
         pairs.emplace_back(i, j);
-        score.push_back(ts_cos[static_cast<std::size_t>(j)]);
+        score.push_back(sim.row(i)[j]);
+      }
+    } else {
+      for (int i = 0; i < ns; ++i)
+        if (st_nn[static_cast<std::size_t>(i)] >= 0) {
+          pairs.emplace_back(i, st_nn[static_cast<std::size_t>(i)]);
+          score.push_back(st_cos[static_cast<std::size_t>(i)]);
+        }
+      for (int j = 0; j < nt; ++j) {
+        const int i = ts_nn[static_cast<std::size_t>(j)];
+        if (i >= 0 && st_nn[static_cast<std::size_t>(i)] != j) {
+          pairs.emplace_back(i, j);
+          score.push_back(ts_cos[static_cast<std::size_t>(j)]);
+        }
       }
     }
     PointMatches coarse;

@@ -27,6 +27,15 @@ struct FpfhConfig {
   int max_candidates = 5000;           ///< cap on candidates (best feature distance first)
 };
 
+/// @brief Learned correspondence source: how coarse (superpoint) pairs are chosen for fine matching.
+struct LearnedConfig {
+  /// coarse pairs kept by dual-softmax score P = softmax_row(S / t) * softmax_col(S / t) over the cosine matrix S
+  /// (the quantity the coarse loss trains); 0 = every node's nearest both ways, unranked (the default: K = 128
+  /// raised the inlier ratio 2.5x on the gate's pairs but registered no more of them, see training/LOG.md)
+  int coarse_topk = 0;
+  double coarse_temperature = 0.1;  ///< t of that dual softmax (unitless; the training loss's ds_temperature)
+};
+
 /// @brief Compatibility-graph seeding (T_init) and the paper's geometric top-k.
 struct ConsistencyConfig {
   double sigma_factor = 3.0;     ///< compatibility scale sigma_cg, in voxels
@@ -89,6 +98,7 @@ struct RegistrationConfig {
   /// (model voxel / voxel_size) before the network and its matches scaled back (the network is scale-covariant)
   bool allow_geometry_override = false;
   FpfhConfig fpfh;
+  LearnedConfig learned;
   ConsistencyConfig consistency;
   IgarConfig igar;
   IcpConfig icp;
