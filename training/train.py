@@ -93,6 +93,12 @@ def parse_args(argv=None):
     g.add_argument("--max-steps", type=int, default=0, help="0 = unlimited (use --budget-minutes)")
     g.add_argument("--budget-minutes", type=float, default=0.0, help="wall-clock budget of this invocation")
     g.add_argument("--threads", type=int, default=1)
+    g.add_argument("--device", default="cpu", choices=["cpu", "cuda", "auto"],
+                   help="where the model runs (auto = cuda when available); data preparation stays on the CPU")
+    g.add_argument("--gse-mode", default="lut", choices=["lut", "exact"],
+                   help="geometric embedding: tabulated (default) or literal (more memory, e.g. on a GPU)")
+    g.add_argument("--rpe-mode", default="folded", choices=["folded", "exact"],
+                   help="relative-position attention term: folded (default) or materialised")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--prefetch", action="store_true",
                    help="prepare the next pair in a background thread (uses a second core; off by default)")
@@ -210,13 +216,14 @@ def make_val(a, cfg, pool_refs):
 
 
 @torch.no_grad()
-def evaluate(model, samples, cfg, loss_cfg):
+def evaluate(model, samples, cfg, loss_cfg, device=None, modes=("lut", "folded")):
     if not samples:
         return {}
     model.eval()
     acc = {}
     for smp in samples:
-        out = model(pyramid_to_torch(smp.src), pyramid_to_torch(smp.tgt))
+        out = model(pyramid_to_torch(smp.src, device), pyramid_to_torch(smp.tgt, device), gse_mode=modes[0],
+                    rpe_mode=modes[1])
         m = Lo.metrics(out, smp, cfg)
         _, logs = Lo.compute(out, smp, cfg, loss_cfg)
         m["loss"] = logs["loss"]
@@ -285,6 +292,14 @@ def main(argv=None):
             print(f"[train] init weights {a.init_weights} rescaled by {s:g} (voxel {init_cfg['voxel_size']} -> "
                   f"{cfg['voxel_size']} m)", flush=True)
         model.load_state_dict(sd)
+    device = torch.device("cuda" if a.device == "cuda" or (a.device == "auto" and torch.cuda.is_available())
+                          else "cpu")
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise SystemExit("[train] --device cuda: no CUDA device is visible")
+    model.to(device)
+    modes = (a.gse_mode, a.rpe_mode)
+    print(f"[train] device {device}" + (f" ({torch.cuda.get_device_name(device)})" if device.type == "cuda" else "")
+          + f", gse {a.gse_mode}, rpe {a.rpe_mode}", flush=True)
     opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=a.lr, weight_decay=a.weight_decay)
     step, total_wall = 0, 0.0
     rng = np.random.default_rng(a.seed)
@@ -338,7 +353,7 @@ def main(argv=None):
     start_step = step
     hist = []
     if step == 0 and val:
-        ev = evaluate(model, val, cfg, loss_cfg)
+        ev = evaluate(model, val, cfg, loss_cfg, device, modes)
         writer.writerow({"step": 0, "wall_s": 0.0, **{f"val_{k}": v for k, v in ev.items()}})
         print(f"[train] step 0 ({'init weights' if a.init_weights else 'random init'}) held-out: " +
               ", ".join(f"{k} {v:.3f}" for k, v in ev.items() if k.endswith("_ir")), flush=True)
@@ -389,7 +404,8 @@ def main(argv=None):
             break
         for g in opt.param_groups:
             g["lr"] = lr_at(a, step)
-        out = model(pyramid_to_torch(smp.src), pyramid_to_torch(smp.tgt))
+        out = model(pyramid_to_torch(smp.src, device), pyramid_to_torch(smp.tgt, device), gse_mode=modes[0],
+                    rpe_mode=modes[1])
         loss, logs = Lo.compute(out, smp, cfg, loss_cfg)
         opt.zero_grad(set_to_none=True)
         if loss.requires_grad and torch.isfinite(loss):
@@ -408,7 +424,7 @@ def main(argv=None):
                "n_minor_src": smp.src.sizes()[cfg["minor_level"]], "n_minor_tgt": smp.tgt.sizes()[cfg["minor_level"]],
                **{k: v for k, v in logs.items()}}
         if a.eval_every and step % a.eval_every == 0 and val:
-            ev = evaluate(model, val, cfg, loss_cfg)
+            ev = evaluate(model, val, cfg, loss_cfg, device, modes)
             row.update({f"val_{k}": v for k, v in ev.items()})
             print(f"[train] step {step} held-out: " +
                   ", ".join(f"{k} {v:.3f}" for k, v in ev.items() if k.endswith("_ir") or k == "loss"), flush=True)

@@ -66,8 +66,9 @@ def _circle_dir(dist, pos, w, neg, cfg):
 
 def coarse_circle(phi_s, phi_t, O, cfg):
     pos, w, neg = coarse_labels(O, cfg["pos_overlap"], cfg["positives"])
-    pos_t, neg_t = torch.from_numpy(pos), torch.from_numpy(neg)
-    wt = torch.from_numpy(w.astype(np.float32)).pow(cfg["pos_weight_power"])
+    dev = phi_s.device
+    pos_t, neg_t = torch.from_numpy(pos).to(dev), torch.from_numpy(neg).to(dev)
+    wt = torch.from_numpy(w.astype(np.float32)).to(dev).pow(cfg["pos_weight_power"])
     dist = torch.sqrt(torch.clamp(2.0 - 2.0 * phi_s @ phi_t.t(), min=1e-12))
     l1, n1 = _circle_dir(dist, pos_t, wt, neg_t, cfg)
     l2, n2 = _circle_dir(dist.t(), pos_t.t(), wt.t(), neg_t.t(), cfg)
@@ -81,8 +82,9 @@ def coarse_dual_softmax(phi_s, phi_t, O, cfg):
     S = phi_s @ phi_t.t() / cfg["ds_temperature"]
     logp = torch.log_softmax(S, 1) + torch.log_softmax(S, 0)
     ii, jj = np.nonzero(pos)
-    ww = torch.from_numpy(w[ii, jj].astype(np.float32))
-    loss = -(ww * logp[torch.from_numpy(ii), torch.from_numpy(jj)]).sum() / ww.sum()
+    dev = phi_s.device
+    ww = torch.from_numpy(w[ii, jj].astype(np.float32)).to(dev)
+    loss = -(ww * logp[torch.from_numpy(ii).to(dev), torch.from_numpy(jj).to(dev)]).sum() / ww.sum()
     return loss, {"coarse_pos": int(pos.sum()), "coarse_anchors": int(len(ii))}
 
 
@@ -90,10 +92,11 @@ def fine_infonce(delta_a, delta_b, fine, tau):
     anchors, cand, pos, valid = fine
     if len(anchors) == 0:
         return delta_a.sum() * 0.0
-    a = delta_a[torch.from_numpy(anchors)]                          # (A, c)
-    b = delta_b[torch.from_numpy(cand)]                             # (A, k, c)
+    dev = delta_a.device
+    a = delta_a[torch.from_numpy(anchors).to(dev)]                  # (A, c)
+    b = delta_b[torch.from_numpy(cand).to(dev)]                     # (A, k, c)
     logits = torch.einsum("ac,akc->ak", a, b) / tau
-    pos_t, valid_t = torch.from_numpy(pos), torch.from_numpy(valid)
+    pos_t, valid_t = torch.from_numpy(pos).to(dev), torch.from_numpy(valid).to(dev)
     neg_inf = torch.full_like(logits, -1e9)
     lse_all = torch.logsumexp(torch.where(valid_t, logits, neg_inf), 1)
     lse_pos = torch.logsumexp(torch.where(pos_t, logits, neg_inf), 1)
@@ -139,10 +142,11 @@ def pose_loss(out, sample, model_cfg, cfg):
     top = torch.topk(score.detach(), k).indices
     a_of = pp.compose_up(sample.src, 1, m)
     b_of = pp.compose_up(sample.tgt, 1, m)
-    tab_s = torch.from_numpy(patch_table(a_of, len(sample.src.points[m])))
-    tab_t = torch.from_numpy(patch_table(b_of, len(sample.tgt.points[m])))
-    ps = torch.from_numpy(sample.src.points[1])
-    pt = torch.from_numpy(sample.tgt.points[1])
+    dev = phi_s.device
+    tab_s = torch.from_numpy(patch_table(a_of, len(sample.src.points[m]))).to(dev)
+    tab_t = torch.from_numpy(patch_table(b_of, len(sample.tgt.points[m]))).to(dev)
+    ps = torch.from_numpy(sample.src.points[1]).to(dev)
+    pt = torch.from_numpy(sample.tgt.points[1]).to(dev)
     src_idx = tab_s[top]                                    # (k, Ps)
     tgt_idx = tab_t[best[top]]                              # (k, Pt)
     ms, mt = src_idx >= 0, tgt_idx >= 0
@@ -153,8 +157,8 @@ def pose_loss(out, sample, model_cfg, cfg):
     q_hat = torch.einsum("kpq,kqc->kpc", prob, pt[ti])
     w = (prob.max(-1).values * score[top][:, None]).clamp(min=0) * ms
     R, t = weighted_kabsch(ps[si].reshape(-1, 3), q_hat.reshape(-1, 3), w.reshape(-1))
-    Tg = torch.from_numpy(sample.T.astype(np.float32))
-    err_r = torch.linalg.matrix_norm(R.t() @ Tg[:3, :3] - torch.eye(3))
+    Tg = torch.from_numpy(sample.T.astype(np.float32)).to(dev)
+    err_r = torch.linalg.matrix_norm(R.t() @ Tg[:3, :3] - torch.eye(3, device=dev))
     err_t = torch.linalg.vector_norm(t - Tg[:3, 3])
     return torch.clamp(err_r, max=1.0) + torch.clamp(err_t, max=2.0)
 
@@ -199,7 +203,7 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
     v0 = model_cfg["voxel_size"]
     T = sample.T
     Ms, Mt = sample.src.points[m], sample.tgt.points[m]
-    phi_s, phi_t = out["src"]["phi"], out["tgt"]["phi"]
+    phi_s, phi_t = out["src"]["phi"].cpu(), out["tgt"]["phi"].cpu()
     S = (phi_s @ phi_t.t()).numpy()
     row = S.argmax(1)
     col = S.argmax(0)
@@ -211,7 +215,7 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
            "coarse_ir_ov": float(np.mean(sample.overlap[pairs[:, 0], pairs[:, 1]] > 0)),
            "coarse_n": float(len(pairs))}
     # fine matches inside candidate pairs
-    ds, dt = out["src"]["delta"].numpy(), out["tgt"]["delta"].numpy()
+    ds, dt = out["src"]["delta"].cpu().numpy(), out["tgt"]["delta"].cpu().numpy()
     ps, pt = sample.src.points[1], sample.tgt.points[1]
     a_of = pp.compose_up(sample.src, 1, m)
     b_of = pp.compose_up(sample.tgt, 1, m)

@@ -399,15 +399,15 @@ class GSE(nn.Module):
         # Tabulated: E_ij = T_d(rho_ij) + max_m T_a(alpha_ijm), linear interpolation between grid nodes.
         step_d = self.LUT_DIST_STEP
         nd = int(math.ceil(float(rho.max()) / step_d)) + 2
-        table_d = self.proj_d(sinusoid(torch.arange(nd, dtype=torch.float32) * step_d, self.d))
+        table_d = self.proj_d(sinusoid(torch.arange(nd, dtype=torch.float32, device=rho.device) * step_d, self.d))
         pos_d = rho / step_d
         if alpha is None:
             table_a = table_d.new_zeros((2, self.d))
             pos_a = rho.new_zeros(rho.shape + (0,))
         else:
             step_a = (180.0 / self.sigma_a) / (self.LUT_ANGLE_NODES - 1)
-            table_a = self.proj_a(sinusoid(torch.arange(self.LUT_ANGLE_NODES + 1, dtype=torch.float32) * step_a,
-                                           self.d))
+            table_a = self.proj_a(sinusoid(torch.arange(self.LUT_ANGLE_NODES + 1, dtype=torch.float32,
+                                                        device=rho.device) * step_a, self.d))
             pos_a = alpha / step_a
         stash: List = []
         Et, token = _GseLut.apply(table_d, pos_d, table_a, pos_a, stash)
@@ -447,10 +447,10 @@ class _GseLut(torch.autograd.Function):
         td, ta = table_d.detach().float().contiguous(), table_a.detach().float().contiguous()
         pd, pa = pos_d.float().contiguous(), pos_a.float().contiguous()
         lib = ext.gse_lib()
-        ctx.native = lib is not None and k < 256
+        ctx.native = lib is not None and k < 256 and td.device.type == "cpu"  # the C kernel reads host memory
         ctx.shapes = (tuple(td.shape), tuple(ta.shape), k)
         ctx.stash = stash
-        out = torch.empty((N1, d, N2), dtype=torch.float32)
+        out = torch.empty((N1, d, N2), dtype=torch.float32, device=td.device)
         if ctx.native:
             arg = torch.empty((N1, N2, d) if k > 1 else (0,), dtype=torch.uint8)
             rc = lib.gse_lut_forward(td.data_ptr(), td.shape[0], ta.data_ptr(), ta.shape[0], d, pd.data_ptr(),
@@ -459,7 +459,7 @@ class _GseLut(torch.autograd.Function):
             if rc != 0:
                 raise MemoryError("gse_lut_forward")
         else:
-            arg = torch.empty((N1, N2, d) if k > 1 else (0,), dtype=torch.long)
+            arg = torch.empty((N1, N2, d) if k > 1 else (0,), dtype=torch.long, device=td.device)
             i0d, wd = _lut_nodes(pd, td.shape[0])
             i0a, wa = _lut_nodes(pa, ta.shape[0])
             for r0 in range(0, N1, _GseLut.CHUNK):
@@ -484,8 +484,8 @@ class _GseLut(torch.autograd.Function):
     def backward(ctx, _g_out, _g_token):
         pd, pa, arg = ctx.saved_tensors
         (nd, d), (na, _), k = ctx.shapes
-        gd = torch.zeros((nd, d), dtype=torch.float32)
-        ga = torch.zeros((na, d), dtype=torch.float32)
+        gd = torch.zeros((nd, d), dtype=torch.float32, device=pd.device)
+        ga = torch.zeros((na, d), dtype=torch.float32, device=pd.device)
         if not ctx.stash:
             return gd, None, ga, None, None
         qts = torch.stack([q for q, _ in ctx.stash], 0)           # (B, N, H, d)
@@ -496,7 +496,7 @@ class _GseLut(torch.autograd.Function):
         qts = qts.permute(1, 0, 2, 3).reshape(N1, B * H, d)        # (N, BH, d)
         gls = gls.permute(1, 0, 2, 3).reshape(N1, B * H, N2)       # (N, BH, N)
         lib = ext.gse_lib() if ctx.native else None
-        ch = torch.arange(d)
+        ch = torch.arange(d, device=pd.device)
         for r0 in range(0, N1, _GseLut.CHUNK):
             r1 = min(N1, r0 + _GseLut.CHUNK)
             gE = torch.bmm(gls[r0:r1].transpose(1, 2), qts[r0:r1]).contiguous()   # (c, N2, d) = dL/dE_ij
@@ -542,7 +542,7 @@ class _PosLogits(torch.autograd.Function):
         qt, Et = ctx.saved_tensors
         g = g.contiguous()
         ctx.stash.append((qt.detach(), g))
-        return torch.bmm(g, Et.transpose(1, 2)), None, torch.zeros(1), None
+        return torch.bmm(g, Et.transpose(1, 2)), None, torch.zeros(1, device=g.device), None
 
 
 class SelfRPE(QKVO):
@@ -648,9 +648,11 @@ class IGASA(nn.Module):
         return out
 
 
-def pyramid_to_torch(pyr) -> Dict:
-    """Pyramid (numpy, igasa.preprocess) -> dict of torch tensors (indices int64) the model consumes."""
-    t = lambda a: torch.from_numpy(np.ascontiguousarray(a))
+def pyramid_to_torch(pyr, device=None) -> Dict:
+    """Pyramid (numpy, igasa.preprocess) -> dict of torch tensors (indices int64) the model consumes, on `device`
+    (None = CPU)."""
+    t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).to(device) if device is not None else \
+        torch.from_numpy(np.ascontiguousarray(a))
     out = {
         "points": [t(p).float() for p in pyr.points],
         "conv": [t(c).long() for c in pyr.conv],

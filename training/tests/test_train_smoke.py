@@ -42,3 +42,35 @@ def test_two_steps_then_resume(tmp_path):
     assert "resumed" in out and "checkpoint (end) at step 3" in out
     rows = list(csv.DictReader(open(os.path.join(run_dir, "log.csv"))))
     assert rows[-1]["step"] == "3"
+
+
+def test_exact_modes_and_device_option_train(tmp_path):
+    """--gse-mode/--rpe-mode exact (the GPU-friendly literal paths) train; --device auto falls back to the CPU here,
+    and the exported file equals what the same steps give in the default modes up to the LUT error."""
+    data = str(tmp_path / "pairs")
+    outs = {}
+    for name, extra in (("exact", ["--gse-mode", "exact", "--rpe-mode", "exact", "--device", "auto"]),
+                        ("default", [])):
+        run_dir, w = str(tmp_path / name), str(tmp_path / f"{name}.safetensors")
+        out = run(["--config", "tiny", "--procedural", "3", "--procedural-dir", data, "--run-dir", run_dir,
+                   "--val-pairs", "1", "--eval-every", "0", "--log-every", "1", "--crop-points", "2500",
+                   "--save-weights-only", w, "--max-steps", "2", "--lr", "1e-3", "--warmup", "1", *extra])
+        assert "checkpoint (end) at step 2" in out
+        expect = "cuda" if name == "exact" and torch.cuda.is_available() else "cpu"
+        assert f"device {expect}" in out
+        outs[name] = X.read_safetensors(w)[0]
+    a, b = outs["exact"], outs["default"]
+    assert a.keys() == b.keys()
+    init = IGASA(cfg=__import__("igasa.config", fromlist=["x"]).load("tiny"), seed=0).state_dict()
+    agree = total = 0
+    for k in a:
+        if k not in init or not a[k].is_floating_point():
+            continue
+        da, db = a[k].float() - init[k].float(), b[k].float() - init[k].float()
+        # the same start: two Adam steps of lr 1e-3 move a weight by ~2e-3 at most (plus F16 rounding)
+        assert float(da.abs().max()) < 1e-2 and float(db.abs().max()) < 1e-2, k
+        big = (da.abs() > 1e-3) | (db.abs() > 1e-3)   # moved clearly beyond the F16 rounding of the file
+        agree += int((torch.sign(da) == torch.sign(db))[big].sum())
+        total += int(big.sum())
+    assert total > 1000, total
+    assert agree / total > 0.9, agree / total   # same gradients up to the LUT error (random: about 0.5)
