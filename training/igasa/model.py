@@ -651,8 +651,7 @@ class IGASA(nn.Module):
 def pyramid_to_torch(pyr, device=None) -> Dict:
     """Pyramid (numpy, igasa.preprocess) -> dict of torch tensors (indices int64) the model consumes, on `device`
     (None = CPU)."""
-    t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).to(device) if device is not None else \
-        torch.from_numpy(np.ascontiguousarray(a))
+    t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).to(device or "cpu")  # no copy when already there
     out = {
         "points": [t(p).float() for p in pyr.points],
         "conv": [t(c).long() for c in pyr.conv],
