@@ -36,17 +36,7 @@ KEYS = ("coarse_ir", "coarse_ir_ov", "fine_ir", "dense_ir")
 
 def stored_overlap(ref):
     """The pair's overlap as its meta.json states it (igasa_synth: src@2v; shared pairs: `overlap`), else None."""
-    path = os.path.join(os.path.dirname(ref.src), "meta.json") if ref.src else ""
-    if not path or not os.path.isfile(path):
-        return None
-    try:
-        with open(path) as f:
-            o = json.load(f).get("overlap")
-    except (OSError, ValueError):
-        return None
-    if isinstance(o, dict):
-        o = o.get("src@2v")
-    return float(o) if isinstance(o, (int, float)) else None
+    return D.read_meta_overlap(os.path.dirname(ref.src)) if ref.src else None
 
 
 @torch.no_grad()

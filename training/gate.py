@@ -167,6 +167,7 @@ class Pair:
 
 
 def real_pairs(root, kinds):
+    from igasa import data as D
     out = []
     for meta_path in sorted(glob.glob(os.path.join(root, "*", "*", "meta.json"))):
         d = os.path.dirname(meta_path)
@@ -176,7 +177,8 @@ def real_pairs(root, kinds):
         kind = m.get("kind")
         if kind not in kinds or kind not in KIND_VOXEL:
             continue
-        ov = float(m.get("overlap", {}).get("src@2v", float("nan")))
+        ov = D.meta_overlap(m)
+        ov = float("nan") if ov is None else ov
         pid = os.path.relpath(d, root)
         out.append(Pair(pid, d, kind, ov, "real", "as-given"))
     return out
@@ -201,6 +203,7 @@ def training_seeds(cache_root):
 
 def ensure_synthetic(a, synth_bin, gate_dir, kind):
     """The upright set (generated once with a fixed seed; pairs depend only on (seed, index))."""
+    from igasa import data as D
     up = os.path.join(gate_dir, "upright")
     man_path = os.path.join(gate_dir, "manifest.json")
     man = json.load(open(man_path)) if os.path.isfile(man_path) else None
@@ -230,7 +233,10 @@ def ensure_synthetic(a, synth_bin, gate_dir, kind):
         if int(m.get("seed", -1)) != a.synth_seed:
             raise SystemExit(f"{d}: seed {m.get('seed')} != {a.synth_seed}")
         gen = m.get("generator", gen)
-        pairs.append(Pair(f"{i:06d}", d, kind, float(m["overlap"]["src@2v"]), "synth", "upright"))
+        ov = D.meta_overlap(m)
+        if ov is None:
+            raise SystemExit(f"{d}/meta.json states no overlap")
+        pairs.append(Pair(f"{i:06d}", d, kind, ov, "synth", "upright"))
     if not man or int(man.get("pairs", 0)) < a.synth_pairs:
         atomic_json(man_path, {"kind": kind, "seed": a.synth_seed, "pairs": a.synth_pairs, "rotation": "none",
                                "generator": gen, "repose_seed": a.synth_seed + 1,

@@ -88,7 +88,8 @@ bool position_ok(const Scene& s, const Eigen::Vector3d& p) {
   return true;
 }
 
-/// A handheld indoor sweep: translate 0.2-0.8 m while turning 10-45 deg, looking 5-35 deg down.
+/// A handheld indoor sweep: translate 0.2-0.8 m while turning 10-45 deg (both times cfg.sweep_scale), looking
+/// 5-35 deg down.
 bool sample_sweep(const Scene& s, Rng& rng, const GeneratorConfig& cfg, const Sweep* near, Sweep& out) {
   const int K = std::max(1, cfg.frames);
   for (int attempt = 0; attempt < 200; ++attempt) {
@@ -119,9 +120,9 @@ bool sample_sweep(const Scene& s, Rng& rng, const GeneratorConfig& cfg, const Sw
         pitch0 = std::clamp(std::atan2(-d.z(), hd), 5.0 * kDeg, 55.0 * kDeg);
       }
     }
-    const double ma = rng.uniform(-kPi, kPi), md = rng.uniform(0.2, 0.8);
+    const double ma = rng.uniform(-kPi, kPi), md = cfg.sweep_scale * rng.uniform(0.2, 0.8);
     const Eigen::Vector3d dp(md * std::cos(ma), md * std::sin(ma), rng.uniform(-0.15, 0.15));
-    const double dyaw = (rng.chance(0.5) ? 1.0 : -1.0) * rng.uniform(10.0, 45.0) * kDeg;
+    const double dyaw = (rng.chance(0.5) ? 1.0 : -1.0) * cfg.sweep_scale * rng.uniform(10.0, 45.0) * kDeg;
     const double dpitch = rng.uniform(-10.0, 10.0) * kDeg;
     if (!position_ok(s, p0) || !position_ok(s, p0 + dp)) continue;
     // Not staring at a wall from up close: the first view's centre must see something beyond 0.6 m.
@@ -389,6 +390,7 @@ GeneratorConfig resolved(const GeneratorConfig& in) {
   if (c.fragment_voxel < 0.0) c.fragment_voxel = indoor ? 0.015 : 0.0;
   if (c.repose_translation < 0.0) c.repose_translation = indoor ? 1.0 : 3.0;
   c.frames = std::max(1, c.frames);
+  if (!(c.sweep_scale > 0.0)) c.sweep_scale = 1.0;
   c.max_attempts = std::max(1, c.max_attempts);
   return c;
 }
@@ -513,6 +515,7 @@ Pair Generator::indoor(int index) const {
                     {"cy", c.cy},
                     {"range_m", {c.min_range, c.max_range}},
                     {"frames_per_fragment", cfg_.frames},
+                    {"sweep_scale", cfg_.sweep_scale},
                     {"noise_scale", c.noise_scale},
                     {"disparity_quantization", c.quantize},
                     {"post_fusion_noise_m", cfg_.post_fusion_noise},

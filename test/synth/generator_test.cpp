@@ -17,6 +17,7 @@
 #endif
 
 #include <Eigen/Eigenvalues>
+#include <nlohmann/json.hpp>
 
 #include "igasa/pipeline/search.hpp"
 #include "igasa/synth/generator.hpp"
@@ -160,6 +161,44 @@ TEST(Generator, RequestedOverlapRangeIsRespectedAndMeasured) {
     EXPECT_NEAR(o.src2, p.overlap.src2, 0.02) << "pair " << i;
     EXPECT_LE(o.src2, o.src3);
   }
+}
+
+TEST(Generator, SweepScaleLengthensTheCameraPathAndWidensFragments) {
+  // The camera path and turn of each fragment are in meta.json; a 3x longer sweep must show there and in the
+  // horizontal spread of the fused fragment (5-95 % extent, in the gravity-aligned sensor frame of rotation none).
+  auto spread = [](const Cloud& c) {
+    std::vector<float> x, y;
+    for (const auto& p : c) x.push_back(p.x()), y.push_back(p.y());
+    auto ext = [](std::vector<float>& v) {
+      std::sort(v.begin(), v.end());
+      return v[v.size() * 95 / 100] - v[v.size() * 5 / 100];
+    };
+    return std::max(ext(x), ext(y));
+  };
+  double mean_spread[2] = {0.0, 0.0};
+  const double scales[2] = {1.0, 3.0};
+  for (int k = 0; k < 2; ++k) {
+    GeneratorConfig c = small_indoor(21);
+    c.rotation = RotationMode::None;
+    c.sweep_scale = scales[k];
+    const Generator g(c, nullptr);
+    EXPECT_EQ(g.config().sweep_scale, scales[k]);
+    for (int i = 0; i < 3; ++i) {
+      const Pair p = g.generate(i);
+      const nlohmann::json m = nlohmann::json::parse(p.meta_json);
+      EXPECT_EQ(m["sensor"]["sweep_scale"].get<double>(), scales[k]);
+      for (const char* f : {"src", "tgt"}) {
+        const double path = m["fragments"][f]["path_m"].get<double>(), turn = m["fragments"][f]["sweep_deg"].get<double>();
+        // Horizontal move 0.2-0.8 m times the scale, plus at most 0.15 m vertically; turn 10-45 deg times the scale.
+        EXPECT_GE(path, 0.2 * scales[k] - 1e-9) << f << " pair " << i;
+        EXPECT_LE(path, std::hypot(0.8 * scales[k], 0.15) + 1e-9) << f << " pair " << i;
+        EXPECT_GE(turn, 10.0 * scales[k] - 1e-6) << f << " pair " << i;
+        EXPECT_LE(turn, 45.0 * scales[k] + 1e-6) << f << " pair " << i;
+      }
+      mean_spread[k] += spread(p.tgt) / 3.0;
+    }
+  }
+  EXPECT_GT(mean_spread[1], mean_spread[0] + 0.2) << mean_spread[0] << " m vs " << mean_spread[1] << " m";
 }
 
 TEST(Generator, ReposeBookkeepingAcrossRotationModes) {

@@ -199,6 +199,25 @@ def read_points(path: str) -> np.ndarray:
     raise ValueError(f"unsupported point file {path}")
 
 
+def meta_overlap(meta) -> Optional[float]:
+    """A pair's overlap as its meta.json states it: `overlap` as a number, or its "src@2v" entry (igasa_synth and
+    the shared real pairs); None when absent."""
+    o = meta.get("overlap") if isinstance(meta, dict) else None
+    if isinstance(o, dict):
+        o = o.get("src@2v")
+    return float(o) if isinstance(o, (int, float)) and not isinstance(o, bool) else None
+
+
+def read_meta_overlap(pair_dir: str) -> Optional[float]:
+    """meta_overlap of <pair_dir>/meta.json; None when the file is missing or unreadable."""
+    path = os.path.join(pair_dir, "meta.json")
+    try:
+        with open(path, "r", encoding="utf-8") as f:
+            return meta_overlap(json.load(f))
+    except (OSError, ValueError):
+        return None
+
+
 def read_matrix(path: str) -> np.ndarray:
     m = np.loadtxt(path, dtype=np.float64).reshape(4, 4)
     return project_rigid(m)

@@ -121,3 +121,17 @@ def test_overlap_labels_identical_clouds():
     assert (np.nonzero(pos)[0] == np.nonzero(pos)[1]).all() and pos.sum() == len(O)
     a, cand, p, valid = smp.fine_st
     assert len(a) > 0 and p.any(1).all() and (p <= valid).all()
+
+
+def test_meta_overlap_forms(tmp_path):
+    # igasa_synth and the shared real pairs write a dict (src@2v); a plain number is accepted; anything else is None.
+    assert D.meta_overlap({"overlap": {"src@2v": 0.25, "tgt@2v": 0.1}}) == 0.25
+    assert D.meta_overlap({"overlap": 0.4}) == 0.4
+    assert D.meta_overlap({"overlap": {"tgt@2v": 0.1}}) is None
+    assert D.meta_overlap({"overlap": True}) is None
+    assert D.meta_overlap({}) is None
+    (tmp_path / "meta.json").write_text('{"overlap": {"src@2v": 0.125}}')
+    assert D.read_meta_overlap(str(tmp_path)) == 0.125
+    (tmp_path / "meta.json").write_text("{not json")
+    assert D.read_meta_overlap(str(tmp_path)) is None
+    assert D.read_meta_overlap(str(tmp_path / "missing")) is None

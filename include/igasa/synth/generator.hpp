@@ -51,6 +51,7 @@ struct GeneratorConfig {
   double fragment_voxel = -1.0;            ///< fusion voxel of a fragment (m), 0 = raw points; 0.015 indoor, 0 outdoor
   double repose_translation = -1.0;        ///< half range of the random src offset per axis (m); 1 indoor, 3 outdoor
   int frames = 6;                          ///< depth frames fused per indoor fragment
+  double sweep_scale = 1.0;                ///< multiplies an indoor sweep's path (0.2-0.8 m) and turn (10-45 deg)
   DepthCameraParams camera = DepthCameraParams::kinect(320, 240);  ///< indoor sensor
   double post_fusion_noise = 0.004;        ///< isotropic noise added after fusion (m, 1 sigma): survives averaging
   double pose_jitter_min = 0.005;          ///< per-frame pose error, translation, lower bound (m)
