@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
                "(<out>/<pair_id>/{src.pcd, tgt.pcd, gt.txt, meta.json})"};
   std::string kind = "indoor", out, rotation, furniture = "auto", attribution, measure_dir;
   int pairs = 0, first = 0, frames = -1, beams = 0, threads = 0, width = 0;
-  double sweep_scale = 1.0;
+  double sweep_scale = 1.0, density = 1.0;
   std::uint64_t seed = 0;
   double omin = -1, omax = -1, voxel = -1, fragment_voxel = -1;
   bool quiet = false;
@@ -107,6 +107,8 @@ int main(int argc, char** argv) {
   app.add_option("--sweep-scale", sweep_scale,
                  "multiplies an indoor sweep's camera path (0.2-0.8 m) and turn (10-45 deg); default 1")
       ->check(CLI::Range(0.25, 4.0));
+  app.add_option("--density", density, "indoor furniture and clutter counts times this (default 1)")
+      ->check(CLI::Range(0.0, 4.0));
   app.add_option("--width", width, "indoor depth image width (px, 4:3 aspect; default 320)")->check(CLI::Range(16, 1280));
   app.add_option("--beams", beams, "LiDAR beams, 32 or 64 (default: drawn per pair)")->check(CLI::IsMember({0, 32, 64}));
   app.add_option("--threads", threads, "OpenMP threads (default: OpenMP's choice; output does not depend on it)")
@@ -140,6 +142,7 @@ int main(int argc, char** argv) {
   cfg.beams = beams;
   if (frames > 0) cfg.frames = frames;
   cfg.sweep_scale = sweep_scale;
+  cfg.indoor.density = density;
   if (width > 0) cfg.camera = DepthCameraParams::kinect(width, width * 3 / 4);
   {
     const GeneratorConfig r = resolved(cfg);

@@ -505,6 +505,7 @@ Pair Generator::indoor(int index) const {
   nlohmann::ordered_json meta = meta_head(pair, cfg_, target, attempts);
   meta["scene"] = scene_json(*best.scene);
   meta["scene"]["room_type"] = best.scene->type;
+  meta["scene"]["furniture_density"] = cfg_.indoor.density;
   const DepthCameraParams& c = cfg_.camera;
   meta["sensor"] = {{"model", "depth camera (Kinect-like)"},
                     {"width", c.width},

@@ -208,7 +208,7 @@ class RoomBuilder {
   float rf(float a, float b) { return static_cast<float>(rng_.uniform(a, b)); }
   int count(int lo, int hi) {
     const int n = rng_.uniform_int(lo, hi);
-    return density_ >= 1.0 ? n : static_cast<int>(std::floor(n * density_ + rng_.uniform()));
+    return density_ == 1.0 ? n : static_cast<int>(std::floor(n * density_ + rng_.uniform()));
   }
 
   /// Draws a prop of class c (catalogue mesh when available), optionally filtered by size.
@@ -633,13 +633,14 @@ void RoomBuilder::build(const IndoorOptions& opt) {
   scene_.surface_key = rng_.next();
   const bool have_meshes = lib_ != nullptr;
   const double mode = rng_.uniform();
+  density_ = std::max(0.0, opt.density);
   if (!have_meshes) {
     scene_.mode = "primitives";
   } else if (mode < opt.boxes_probability) {
     scene_.mode = "boxes";
   } else if (mode < opt.boxes_probability + opt.sparse_probability) {
     scene_.mode = "sparse";
-    density_ = 0.5;
+    density_ *= 0.5;
   } else {
     scene_.mode = "furniture";
   }

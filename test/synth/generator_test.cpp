@@ -201,6 +201,24 @@ TEST(Generator, SweepScaleLengthensTheCameraPathAndWidensFragments) {
   EXPECT_GT(mean_spread[1], mean_spread[0] + 0.2) << mean_spread[0] << " m vs " << mean_spread[1] << " m";
 }
 
+TEST(Generator, FurnitureDensityScalesTheItemsPlaced) {
+  // Same seeds, density 2.5 against 1: more furniture and clutter per room (placement is limited by floor and
+  // surface room, so the ratio is below 2.5), and the factor is recorded.
+  int items[2] = {0, 0};
+  const double density[2] = {1.0, 2.5};
+  for (int k = 0; k < 2; ++k) {
+    GeneratorConfig c = small_indoor(33);
+    c.indoor.density = density[k];
+    const Generator g(c, nullptr);
+    for (int i = 0; i < 3; ++i) {
+      const nlohmann::json m = nlohmann::json::parse(g.generate(i).meta_json);
+      EXPECT_EQ(m["scene"]["furniture_density"].get<double>(), density[k]);
+      items[k] += m["scene"]["furniture_items"].get<int>() + m["scene"]["clutter_items"].get<int>();
+    }
+  }
+  EXPECT_GT(items[1], items[0] * 3 / 2) << items[0] << " vs " << items[1];
+}
+
 TEST(Generator, ReposeBookkeepingAcrossRotationModes) {
   GeneratorConfig c = small_indoor(8);
   c.rotation = RotationMode::None;

@@ -67,6 +67,7 @@ struct Scene {
 struct IndoorOptions {
   double sparse_probability = 0.10;  ///< share of rooms furnished at about half density (randomisation tail)
   double boxes_probability = 0.05;   ///< share of rooms furnished with primitives even when meshes exist
+  double density = 1.0;              ///< multiplies every furniture and clutter count (placement still needs room)
 };
 
 /// @brief Builds a furnished room from @p rng; uses catalogue meshes from @p lib when not null, else primitives.
