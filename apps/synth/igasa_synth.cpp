@@ -37,10 +37,10 @@ int measure(const std::string& dir, double voxel) {
     return 2;
   }
   std::sort(pairs.begin(), pairs.end());
-  double n = 0, pts = 0, planar = 0, linear = 0, curv = 0, ex = 0, ey = 0, ez = 0;
+  double n = 0, pts = 0, planar = 0, linear = 0, curv = 0, ex = 0, ey = 0, ez = 0, top = 0, top3 = 0;
   std::vector<double> hist;
-  std::printf("%-40s %5s %9s %9s %7s %7s %7s %18s\n", "fragment", "", "points", "@voxel", "planar", "linear", "curv",
-              "extent 5-95% (m)");
+  std::printf("%-40s %5s %9s %9s %7s %7s %7s %18s %12s\n", "fragment", "", "points", "@voxel", "planar", "linear", "curv",
+              "extent 5-95% (m)", "plane 1 / 3");
   for (const auto& p : pairs) {
     for (const char* side : {"src", "tgt"}) {
       igasa::Cloud c;
@@ -50,9 +50,14 @@ int measure(const std::string& dir, double voxel) {
         continue;
       }
       const RealismStats s = realism_stats(c, voxel, 4.0 * voxel);
-      std::printf("%-40s %5s %9zu %9zu %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f\n",
+      double p1 = 0.0, p3 = 0.0;
+      for (std::size_t i = 0; i < s.plane_shares.size(); ++i) (i == 0 ? p1 : p3) += s.plane_shares[i];
+      p3 += p1;
+      std::printf("%-40s %5s %9zu %9zu %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.3f %5.3f\n",
                   fs::relative(p, dir, ec).string().c_str(), side, s.points, s.points_at_voxel, s.planar_fraction,
-                  s.linear_fraction, s.mean_curvature, s.extent.x(), s.extent.y(), s.extent.z());
+                  s.linear_fraction, s.mean_curvature, s.extent.x(), s.extent.y(), s.extent.z(), p1, p3);
+      top += p1;
+      top3 += p3;
       n += 1;
       pts += static_cast<double>(s.points_at_voxel);
       planar += s.planar_fraction;
@@ -66,8 +71,8 @@ int measure(const std::string& dir, double voxel) {
     }
   }
   if (n == 0) return 1;
-  std::printf("%-40s %5s %9s %9.0f %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f\n", "mean", "", "", pts / n, planar / n,
-              linear / n, curv / n, ex / n, ey / n, ez / n);
+  std::printf("%-40s %5s %9s %9.0f %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.3f %5.3f\n", "mean", "", "", pts / n,
+              planar / n, linear / n, curv / n, ex / n, ey / n, ez / n, top / n, top3 / n);
   std::printf("curvature histogram (%zu bins over [0, 1/3]):", hist.size());
   for (double h : hist) std::printf(" %.4f", h / n);
   std::printf("\n");

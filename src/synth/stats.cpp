@@ -7,6 +7,7 @@
 
 #include "igasa/pipeline/preprocess.hpp"
 #include "igasa/pipeline/search.hpp"
+#include "igasa/synth/rng.hpp"
 
 namespace igasa::synth {
 
@@ -64,7 +65,44 @@ RealismStats realism_stats(const Cloud& cloud, double voxel, double radius, int 
   s.linear_fraction = static_cast<double>(linear) / static_cast<double>(valid);
   s.mean_curvature = csum / static_cast<double>(valid);
   for (auto& h : s.curvature_hist) h /= static_cast<double>(valid);
+  s.plane_shares = plane_shares(v);
   return s;
+}
+
+std::vector<double> plane_shares(const Cloud& cloud, int planes, double tolerance, int iterations) {
+  std::vector<double> out;
+  if (cloud.empty()) return out;
+  std::vector<Eigen::Vector3d> rest;
+  rest.reserve(cloud.size());
+  for (const auto& p : cloud) rest.push_back(p.cast<double>());
+  Rng rng(0x9e3779b97f4a7c15ULL);
+  for (int k = 0; k < planes; ++k) {
+    if (rest.size() < 3) {
+      out.push_back(0.0);
+      continue;
+    }
+    std::size_t best = 0;
+    Eigen::Vector3d bn = Eigen::Vector3d::UnitZ(), bp = rest[0];
+    const int last = static_cast<int>(rest.size()) - 1;
+    for (int it = 0; it < iterations; ++it) {
+      const Eigen::Vector3d& a = rest[static_cast<std::size_t>(rng.uniform_int(0, last))];
+      const Eigen::Vector3d& b = rest[static_cast<std::size_t>(rng.uniform_int(0, last))];
+      const Eigen::Vector3d& c = rest[static_cast<std::size_t>(rng.uniform_int(0, last))];
+      Eigen::Vector3d n = (b - a).cross(c - a);
+      if (!(n.norm() > 1e-9)) continue;
+      n.normalize();
+      std::size_t cnt = 0;
+      for (const auto& q : rest) cnt += std::fabs(n.dot(q - a)) < tolerance;
+      if (cnt > best) best = cnt, bn = n, bp = a;
+    }
+    out.push_back(static_cast<double>(best) / static_cast<double>(cloud.size()));
+    std::vector<Eigen::Vector3d> keep;
+    keep.reserve(rest.size() - best);
+    for (const auto& q : rest)
+      if (!(std::fabs(bn.dot(q - bp)) < tolerance)) keep.push_back(q);
+    rest.swap(keep);
+  }
+  return out;
 }
 
 double histogram_distance(const std::vector<double>& a, const std::vector<double>& b) {

@@ -352,6 +352,26 @@ std::shared_ptr<FurnitureLibrary> furniture_or_skip() {
 }
 }  // namespace
 
+TEST(Stats, PlaneSharesFindTheLargestPlanesInOrder) {
+  // A floor of 3600 points, a wall of 1800 at right angles, 600 scattered points: shares 0.6, 0.3, then noise.
+  Cloud c;
+  igasa::synth::Rng rng(2);
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 60; ++j) c.emplace_back(0.05f * i, 0.05f * j, 0.f);
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 30; ++j) c.emplace_back(0.05f * i, 3.5f, 0.5f + 0.05f * j);
+  for (int i = 0; i < 600; ++i)
+    c.emplace_back(static_cast<float>(rng.uniform(0, 3)), static_cast<float>(rng.uniform(0.2, 3)),
+                   static_cast<float>(rng.uniform(0.2, 2)));
+  const std::vector<double> s = plane_shares(c);
+  ASSERT_EQ(s.size(), 3u);
+  EXPECT_NEAR(s[0], 0.6, 0.01);   // the floor (plus the few scattered points within 3 cm of it)
+  EXPECT_NEAR(s[1], 0.3, 0.01);   // the wall
+  EXPECT_LT(s[2], 0.02);          // what is left is noise
+  EXPECT_EQ(plane_shares(c), s);  // seeded: the same numbers every call
+  EXPECT_TRUE(plane_shares(Cloud()).empty());
+}
+
 TEST(Furniture, CatalogueClassesAndModelLoading) {
   auto lib = furniture_or_skip();
   if (!lib) GTEST_SKIP() << "no furniture library (package sweethome3d-furniture or libzip missing)";

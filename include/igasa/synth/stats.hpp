@@ -20,10 +20,17 @@ struct RealismStats {
   double linear_fraction = 0.0;     ///< share of points with linearity (l1 - l2) / l1 > 0.9
   double mean_curvature = 0.0;      ///< mean surface variation l3 / (l1 + l2 + l3)
   std::vector<double> curvature_hist;  ///< normalised histogram of surface variation over [0, 1/3]
+  std::vector<double> plane_shares;    ///< shares of the points on the 3 largest planes (greedy RANSAC, 3 cm)
 };
 
 /// @brief Statistics of @p cloud at @p voxel (m), PCA over neighbours within @p radius (m; at least 6 neighbours).
 RealismStats realism_stats(const Cloud& cloud, double voxel = 0.025, double radius = 0.1, int bins = 20);
+
+/// @brief Shares of @p cloud's points on its @p planes largest planes, found one after another by seeded RANSAC
+///        (@p iterations samples each, points within @p tolerance m; each plane's points are removed before the
+///        next). A room fragment dominated by bare floor and walls scores high: real 3DMatch fragments put
+///        0.20-0.28 of their points on the largest plane. Deterministic (fixed seed, serial).
+std::vector<double> plane_shares(const Cloud& cloud, int planes = 3, double tolerance = 0.03, int iterations = 300);
 
 /// @brief Total-variation distance of two normalised histograms (0 = equal, 1 = disjoint).
 double histogram_distance(const std::vector<double>& a, const std::vector<double>& b);
