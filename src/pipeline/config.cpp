@@ -102,7 +102,10 @@ const std::vector<std::pair<std::string, Section>>& schema() {
         {"inlier_factor", field(&RegistrationConfig::validation, &ValidationConfig::inlier_factor)},
         {"min_uniqueness", field(&RegistrationConfig::validation, &ValidationConfig::min_uniqueness)},
         {"min_information_eigenvalue",
-         field(&RegistrationConfig::validation, &ValidationConfig::min_information_eigenvalue)}}},
+         field(&RegistrationConfig::validation, &ValidationConfig::min_information_eigenvalue)},
+        {"verify_half_turns", field(&RegistrationConfig::validation, &ValidationConfig::verify_half_turns)},
+        {"precision_factor", field(&RegistrationConfig::validation, &ValidationConfig::precision_factor)},
+        {"min_precision_ratio", field(&RegistrationConfig::validation, &ValidationConfig::min_precision_ratio)}}},
       {"limits", {{"max_input_points", field(&RegistrationConfig::limits, &LimitsConfig::max_input_points)},
                   {"max_voxel_points", field(&RegistrationConfig::limits, &LimitsConfig::max_voxel_points)},
                   {"max_memory_mb", field(&RegistrationConfig::limits, &LimitsConfig::max_memory_mb)},
@@ -168,6 +171,8 @@ void RegistrationConfig::validate() const {
           "validation.min_inlier_ratio must be in [0, 1]");
   require(validation.inlier_factor > 0, "validation.inlier_factor must be > 0");
   require(validation.min_uniqueness >= 1.0, "validation.min_uniqueness must be >= 1");
+  require(validation.precision_factor > 0, "validation.precision_factor must be > 0");
+  require(validation.min_precision_ratio >= 1.0, "validation.min_precision_ratio must be >= 1");
   require(limits.max_input_points > 0 && limits.max_voxel_points > 0 && limits.max_memory_mb > 0,
           "limits must be > 0");
   require(limits.learned_max_superpoints >= 0, "limits.learned_max_superpoints must be >= 0 (0 = no crop)");

@@ -101,4 +101,17 @@ Eigen::Matrix<double, 6, 6> normalized_information(const Cloud& src, const Cloud
   return H / static_cast<double>(p.size());
 }
 
+int precise_points(const Cloud& src, const Cloud& tgt, const std::vector<Eigen::Vector3f>& nrm, const KdTree& tree,
+                   const Eigen::Isometry3d& T, double max_d, double max_res) {
+  const std::vector<int> nn = match_points(src, tree, T, max_d);
+  int count = 0;
+  for (std::size_t i = 0; i < src.size(); ++i) {
+    const int j = nn[i];
+    if (j < 0) continue;
+    const Eigen::Vector3d d = T * src[i].cast<double>() - tgt[static_cast<std::size_t>(j)].cast<double>();
+    count += std::abs(nrm[static_cast<std::size_t>(j)].cast<double>().dot(d)) < max_res ? 1 : 0;
+  }
+  return count;
+}
+
 }  // namespace igasa

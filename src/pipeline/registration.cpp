@@ -123,6 +123,66 @@ std::pair<FailureReason, std::string> source_stage(const std::string& name, cons
   }
 }
 
+/// Half-turns of @p T's rotation about the normal of its overlap's dominant plane and six axes in that plane, every
+/// 30 deg (the in-plane principal axes are ill-defined when the overlap is round; the overlap = the source points
+/// with a target point within @p max_d, in the target frame), each with the translation the candidates @p cand
+/// vote for: the densest cluster (radius @p vote_r) of q - R p. Rotation-invariant descriptors confuse a surface
+/// with its turned copy, and the poses that confusion yields are half-turns of the truth about such an axis.
+/// Empty when the overlap has under 10 points. Votes over at most @p max_vote candidates.
+std::vector<Eigen::Isometry3d> half_turns(const Cloud& src, const KdTree& tgt_tree, const PointMatches& cand,
+                                          const Eigen::Isometry3d& T, double max_d, double vote_r, int max_vote) {
+  std::vector<Eigen::Vector3d> ov;
+  for (const auto& p : src) {
+    const Eigen::Vector3d x = T * p.cast<double>();
+    float d2 = 0;
+    if (tgt_tree.nearest(x.cast<float>(), &d2) >= 0 && d2 < max_d * max_d) ov.push_back(x);
+  }
+  std::vector<Eigen::Isometry3d> out;
+  if (ov.size() < 10 || cand.size() < 3) return out;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& x : ov) c += x;
+  c /= static_cast<double>(ov.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& x : ov) cov += (x - c) * (x - c).transpose();
+  const Eigen::Matrix3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors();  // ascending
+  std::vector<Eigen::Vector3d> axes{ev.col(0).normalized()};
+  for (int k = 0; k < 6; ++k) {
+    const double phi = k * 3.14159265358979323846 / 6.0;
+    axes.push_back((std::cos(phi) * ev.col(2) + std::sin(phi) * ev.col(1)).normalized());
+  }
+  // The vote is quadratic: it uses the max_vote highest-weighted candidates (ties by index), as the seeding does.
+  std::vector<int> use(cand.size());
+  for (std::size_t i = 0; i < cand.size(); ++i) use[i] = static_cast<int>(i);
+  if (static_cast<int>(use.size()) > max_vote) {
+    std::stable_sort(use.begin(), use.end(), [&](int x, int y) { return cand[x].weight > cand[y].weight; });
+    use.resize(static_cast<std::size_t>(max_vote));
+    std::sort(use.begin(), use.end());
+  }
+  const int n = static_cast<int>(use.size());
+  for (const Eigen::Vector3d& a : axes) {
+    const Eigen::Matrix3d R = (2.0 * a * a.transpose() - Eigen::Matrix3d::Identity()) * T.linear();
+    std::vector<Eigen::Vector3d> t(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) t[i] = cand[use[i]].q.cast<double>() - R * cand[use[i]].p.cast<double>();
+    std::vector<int> votes(static_cast<std::size_t>(n), 0);
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+      int cnt = 0;
+      for (int j = 0; j < n; ++j) cnt += (t[i] - t[j]).squaredNorm() < vote_r * vote_r ? 1 : 0;
+      votes[i] = cnt;
+    }
+    const int b = static_cast<int>(std::max_element(votes.begin(), votes.end()) - votes.begin());  // first max
+    Eigen::Vector3d tb = Eigen::Vector3d::Zero();
+    int nb = 0;
+    for (int j = 0; j < n; ++j)
+      if ((t[b] - t[j]).squaredNorm() < vote_r * vote_r) tb += t[j], ++nb;
+    Eigen::Isometry3d H = Eigen::Isometry3d::Identity();
+    H.linear() = R;
+    H.translation() = tb / static_cast<double>(std::max(1, nb));
+    out.push_back(H);
+  }
+  return out;
+}
+
 }  // namespace
 
 Eigen::Isometry3d to_units(const Eigen::Isometry3d& T_m, double s) {
@@ -403,6 +463,40 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
       Tf = icp.T;
     r.iterations += static_cast<std::size_t>(icp.iterations);
     r.timings.add("icp", seconds_since(tc));
+  }
+
+  // Half-turn check, when the seeding was contested (a competitor has nearly the winner's support, and the
+  // winner has validation.min_inliers: pure outliers are not worth the ICP runs): keep a
+  // half-turn of the pose that aligns clearly more source points precisely. Its own support among the candidates
+  // then decides validity against the replaced pose's, so a switch does not make a result valid by itself.
+  if (cfg_.validation.verify_half_turns && h.inliers >= cfg_.validation.min_inliers &&
+      static_cast<double>(h.inliers) < cfg_.validation.min_uniqueness * static_cast<double>(h.runner_up)) {
+    tc = Clock::now();
+    const double res = cfg_.validation.precision_factor * v;
+    const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
+    int best_n = -1;
+    Eigen::Isometry3d best_T = Tf;
+    for (const Eigen::Isometry3d& T0 : half_turns(src.points, *tgt.tree, cand, Tf, cfg_.validation.inlier_factor * v,
+                                                  sp.inlier_radius, std::max(3, sp.max_candidates))) {
+      // The geometry pulls the turn in: ICP with a wide capture (4 v), then the usual polish; a pose that slides
+      // further than 15 deg or 8 v from the turn has found some other alignment and is not this turn's.
+      Eigen::Isometry3d Th = T0;
+      for (const double cap : {4.0, cfg_.icp.max_distance_factor}) {
+        const IcpResult icp = point_to_plane_icp(src.points, tgt.points, tgt.normals, *tgt.tree, Th, cap * v,
+                                                 std::max(1, cfg_.icp.iterations), cfg_.icp.epsilon);
+        if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
+      }
+      if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > 15.0 || translation_error(Th, T0) > 8.0 * v) continue;
+      const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
+      if (n > best_n) best_n = n, best_T = Th;
+    }
+    r.half_turn_ratio = static_cast<double>(std::max(0, best_n)) / static_cast<double>(std::max(1, own));
+    if (best_n >= 0 && r.half_turn_ratio >= cfg_.validation.min_precision_ratio) {
+      Tf = best_T;
+      r.runner_up_inliers = r.hypothesis_inliers;
+      r.hypothesis_inliers = static_cast<std::size_t>(count_inliers(cand, Tf, sp.inlier_radius));
+    }
+    r.timings.add("verification", seconds_since(tc));
   }
 
   // Validation.

@@ -70,7 +70,8 @@ RegistrationResult run(const std::string& src, const std::string& tgt, double vo
 }  // namespace
 
 // The classical path alone, and the default (hybrid: learned with the shipped weights for the voxel, plus FPFH):
-// the default must register every pair the classical path does, and its `valid` must agree with success too.
+// the default must register every pair the classical path does and predator_demo (25 % overlap), which it does
+// not, and its `valid` must agree with success (predator_demo: no false valid).
 TEST(SharedData, ClassicalAndDefaultPathsRegisterTheRealPairsAndValidAgrees) {
   if (!is_dir(IGASA_SHARED_DATA_DIR)) GTEST_SKIP() << "no " << IGASA_SHARED_DATA_DIR;
   ASSERT_EQ(RegistrationConfig{}.features, FeatureMode::Hybrid);
@@ -94,8 +95,16 @@ TEST(SharedData, ClassicalAndDefaultPathsRegisterTheRealPairsAndValidAgrees) {
     if (success(c)) {
       EXPECT_TRUE(success(h)) << p.dir << ": default path, pose from " << h.source;
     }
-    EXPECT_EQ(h.valid, success(h)) << p.dir << ": default path, pose from " << h.source << ": "
-                                   << to_string(h.reason) << " " << h.message;
+    if (lomatch) {
+      // 9 of its 840 learned candidates are true: the half-turn check finds the pose, validation rightly does not
+      // confirm it. Registered, and never a confident wrong answer.
+      EXPECT_TRUE(success(h)) << p.dir << ": default path, pose from " << h.source << ": RRE "
+                              << rotation_error_deg(h.T_target_source, gt);
+      EXPECT_FALSE(h.valid && !success(h)) << p.dir << ": a wrong pose flagged valid";
+    } else {
+      EXPECT_EQ(h.valid, success(h)) << p.dir << ": default path, pose from " << h.source << ": "
+                                     << to_string(h.reason) << " " << h.message;
+    }
     EXPECT_EQ(h.alternatives.size(), 1u) << p.dir;
     learned_chosen += h.source == "learned";
   }

@@ -45,6 +45,9 @@ TEST(Config, WrongTypesAndRangesAreErrors) {
   EXPECT_THROW(parse_config("igar:\n  iterations: [1, 2]\n"), ConfigError);
   EXPECT_THROW(parse_config("[1, 2, 3]\n"), ConfigError);
   EXPECT_THROW(parse_config("a: [unclosed\n"), ConfigError);
+  EXPECT_THROW(parse_config("validation:\n  precision_factor: 0\n"), ConfigError);
+  EXPECT_THROW(parse_config("validation:\n  min_precision_ratio: 0.5\n"), ConfigError);
+  EXPECT_FALSE(parse_config("validation:\n  verify_half_turns: false\n").validation.verify_half_turns);
 }
 
 TEST(Config, EmptyTextKeepsDefaults) {

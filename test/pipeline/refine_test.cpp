@@ -4,7 +4,9 @@
 #include <random>
 
 #include "common/scenes.hpp"
+#include "igasa/pipeline/icp.hpp"
 #include "igasa/pipeline/refine.hpp"
+#include "igasa/pipeline/search.hpp"
 
 using namespace igasa;
 
@@ -133,4 +135,23 @@ TEST(Orthonormalize, ProjectsANoisyMatrixToARotation) {
   EXPECT_LT((T.linear() * T.linear().transpose() - Eigen::Matrix3d::Identity()).norm(), 1e-12);
   EXPECT_NEAR(T.linear().determinant(), 1.0, 1e-12);
   EXPECT_TRUE(T.translation().isApprox(M.block<3, 1>(0, 3)));
+}
+
+TEST(PrecisePoints, CountsPointsOnTheSurfaceNotNearIt) {
+  // A 1 m x 1 m grid at 5 cm (441 points), normals +z. Identity: every point lies on the surface. Lifted 2 cm
+  // off it: none within a 1 cm plane residual, although all are within the 5 cm distance cap. Slid 1 cm within the
+  // plane: still all on it (the count measures closeness to the surface, as ICP sees it).
+  Cloud grid;
+  for (int i = 0; i <= 20; ++i)
+    for (int j = 0; j <= 20; ++j) grid.emplace_back(0.05f * i, 0.05f * j, 0.f);
+  const std::vector<Eigen::Vector3f> normals(grid.size(), Eigen::Vector3f::UnitZ());
+  const KdTree tree(grid);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  EXPECT_EQ(precise_points(grid, grid, normals, tree, T, 0.05, 0.01), 441);
+  T.translation() = Eigen::Vector3d(0, 0, 0.02);
+  EXPECT_EQ(precise_points(grid, grid, normals, tree, T, 0.05, 0.01), 0);
+  T.translation() = Eigen::Vector3d(0.01, 0, 0);
+  EXPECT_EQ(precise_points(grid, grid, normals, tree, T, 0.05, 0.01), 441);
+  T.translation() = Eigen::Vector3d(0, 0, 0.2);  // beyond the distance cap
+  EXPECT_EQ(precise_points(grid, grid, normals, tree, T, 0.05, 0.01), 0);
 }

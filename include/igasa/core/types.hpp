@@ -90,6 +90,9 @@ struct RegistrationResult {
   double mean_inlier_residual = 0.0;  ///< mean distance of inlier candidates under the final pose (m)
   std::size_t hypothesis_inliers = 0;  ///< inliers of the best seeding hypothesis (T_init)
   std::size_t runner_up_inliers = 0;   ///< inliers of the best hypothesis explaining a different set of matches
+  /// precisely aligned points of the best half-turn of the pose over the pose's own (validation.verify_half_turns;
+  /// 0 = not tested); above min_precision_ratio the half-turn replaced the pose
+  double half_turn_ratio = 0.0;
   double overlap = 0.0;            ///< fraction of voxelized source points with a target point within the inlier radius
   double voxel_size = 0.0;         ///< voxel size actually used (m)
   std::size_t num_source_points = 0;  ///< voxelized source points

@@ -72,6 +72,11 @@ struct ValidationConfig {
   double inlier_factor = 2.0;    ///< inlier radius, in voxels
   double min_uniqueness = 1.5;   ///< T_init's inliers over those of the best hypothesis explaining other matches
   double min_information_eigenvalue = 1e-3;  ///< smallest eigenvalue of the scale-free 6x6 information matrix (unitless)
+  /// When the seeding was contested, test half-turns of the pose about axes of its overlap (rotation-invariant
+  /// descriptors confuse a surface with its turned copy) and keep one that aligns clearly more points precisely.
+  bool verify_half_turns = true;
+  double precision_factor = 0.2;  ///< "precisely aligned": point-to-plane residual below this many voxels
+  double min_precision_ratio = 1.5;  ///< precise points a half-turn needs, over the pose's, to replace it
 };
 
 /// @brief Hard caps against runaway memory and time.

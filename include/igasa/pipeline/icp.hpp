@@ -30,4 +30,10 @@ Eigen::Matrix<double, 6, 6> normalized_information(const Cloud& src, const Cloud
                                                    const KdTree& tgt_tree, const Eigen::Isometry3d& T,
                                                    double max_distance, int* num_matches = nullptr);
 
+/// @brief Source points that lie precisely on the target surface under @p T: the nearest target point is closer
+///        than @p max_distance (m) and the point-to-plane residual is below @p max_plane_residual (m). A true
+///        alignment of two scans is precise where they overlap; a wrong one that superimposes surfaces is looser.
+int precise_points(const Cloud& src, const Cloud& tgt, const std::vector<Eigen::Vector3f>& tgt_normals,
+                   const KdTree& tgt_tree, const Eigen::Isometry3d& T, double max_distance, double max_plane_residual);
+
 }  // namespace igasa
