@@ -467,9 +467,9 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
 
   // Half-turn check, when the seeding was contested (a competitor has nearly the winner's support, and the
   // winner has validation.min_inliers and min_inlier_ratio of the candidates: outliers are not worth the ICP
-  // runs): keep a
-  // half-turn of the pose that aligns clearly more source points precisely. Its own support among the candidates
-  // then decides validity against the replaced pose's, so a switch does not make a result valid by itself.
+  // runs): keep a half-turn of the pose that aligns clearly more source points precisely. Its own support among
+  // the candidates then decides validity against the replaced pose's, so a switch does not make a result valid
+  // by itself.
   if (cfg_.validation.verify_half_turns && h.inliers >= cfg_.validation.min_inliers &&
       static_cast<double>(h.inliers) >= cfg_.validation.min_inlier_ratio * static_cast<double>(cand.size()) &&
       static_cast<double>(h.inliers) < cfg_.validation.min_uniqueness * static_cast<double>(h.runner_up)) {
