@@ -13,7 +13,8 @@ Pairs (read only; nothing here is ever trained on):
              --rotation none, plus a RE-POSED copy of each (seeded uniform SO(3) rotation and offset applied to
              src, gt updated; outdoor: uniform yaw, +-5 deg roll/pitch) written once into .../reposed/.
 Methods: candidate (learned), shipped (learned, when a shipped file exists and differs), random-init (the same
-network, `export.py --random-init --seed 1` with the candidate's igasa.model_config), fpfh, hybrid (candidate).
+network, `export.py --random-init --seed 1` with the candidate's igasa.model_config), fpfh, hybrid (candidate),
+hybrid-shipped (the shipped file + fpfh: what users run today; reported, not part of the decision).
 Metrics per group (paper definitions): registration recall RR (RRE/RTE under the kind's thresholds: indoor and
 indoor-lidar 15 deg / 0.3 m, outdoor 5 deg / 2 m, object 15 deg / 0.03 m), mean RRE / RTE over the successes,
 inlier ratio IR (mean over pairs of gt_inlier_ratio, the fraction of the candidate correspondences within the
@@ -546,8 +547,8 @@ def parse_args(argv=None):
     ap.add_argument("--timeout", type=float, default=240.0, help="per-run wall-clock limit (s)")
     ap.add_argument("--nice", type=int, default=10, help="niceness added to this process (children inherit)")
     ap.add_argument("--nice-children", type=int, default=0, help="extra niceness for each CLI run")
-    ap.add_argument("--methods", default="candidate,shipped,random-init,fpfh,hybrid",
-                    help="comma-separated subset of candidate,shipped,random-init,fpfh,hybrid")
+    ap.add_argument("--methods", default="candidate,shipped,random-init,fpfh,hybrid,hybrid-shipped",
+                    help="comma-separated subset of candidate,shipped,random-init,fpfh,hybrid,hybrid-shipped")
     ap.add_argument("--real-data", default=None,
                     help="real pairs folder (default $IGASA_SHARED_DATA or <repo>/../shared/data); 'none' = skip")
     ap.add_argument("--real-kinds", default=None, help="comma-separated kinds (default: indoor,object / outdoor)")
@@ -613,7 +614,7 @@ def main(argv=None):
     register_sha = sha256_file(register)
     config_sha = {k: sha256_file(kind_config(k))[:16] for k in KIND_CONFIG}
     wanted = [m.strip() for m in a.methods.split(",") if m.strip()]
-    bad = set(wanted) - {"candidate", "shipped", "random-init", "fpfh", "hybrid"}
+    bad = set(wanted) - {"candidate", "shipped", "random-init", "fpfh", "hybrid", "hybrid-shipped"}
     if bad or "candidate" not in wanted:
         raise SystemExit(f"--methods must include candidate; unknown {sorted(bad)}")
 
@@ -648,6 +649,8 @@ def main(argv=None):
         methods["fpfh"] = ("fpfh", None)
     if "hybrid" in wanted:
         methods["hybrid"] = ("hybrid", cand)
+    if "hybrid-shipped" in wanted and shipped and not identical:
+        methods["hybrid-shipped"] = ("hybrid", shipped)
 
     # ---- pairs
     real_root = None

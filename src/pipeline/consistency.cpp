@@ -71,19 +71,24 @@ int count_inliers(const PointMatches& matches, const Eigen::Isometry3d& T, doubl
   return c;
 }
 
-Hypothesis estimate_initial_pose(const PointMatches& matches, const SeedingParams& prm) {
-  Hypothesis best;
-  // 1. Finite candidates, capped by weight (ties by index), kept in input order.
+std::vector<int> top_weighted(const PointMatches& matches, int max_n) {
   std::vector<int> order;
   for (std::size_t i = 0; i < matches.size(); ++i)
     if (matches[i].p.allFinite() && matches[i].q.allFinite() && std::isfinite(matches[i].weight))
       order.push_back(static_cast<int>(i));
-  if (static_cast<int>(order.size()) > prm.max_candidates) {
+  if (static_cast<int>(order.size()) > std::max(0, max_n)) {
     std::stable_sort(order.begin(), order.end(),
                      [&](int a, int b) { return matches[a].weight > matches[b].weight; });
-    order.resize(prm.max_candidates);
+    order.resize(static_cast<std::size_t>(std::max(0, max_n)));
     std::sort(order.begin(), order.end());
   }
+  return order;
+}
+
+Hypothesis estimate_initial_pose(const PointMatches& matches, const SeedingParams& prm) {
+  Hypothesis best;
+  // 1. Finite candidates, capped by weight (ties by index), kept in input order.
+  const std::vector<int> order = top_weighted(matches, prm.max_candidates);
   const int n = static_cast<int>(order.size());
   best.num_used = n;
   if (n < 3) return best;

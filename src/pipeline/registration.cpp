@@ -150,14 +150,7 @@ std::vector<Eigen::Isometry3d> half_turns(const Cloud& src, const KdTree& tgt_tr
     const double phi = k * 3.14159265358979323846 / 6.0;
     axes.push_back((std::cos(phi) * ev.col(2) + std::sin(phi) * ev.col(1)).normalized());
   }
-  // The vote is quadratic: it uses the max_vote highest-weighted candidates (ties by index), as the seeding does.
-  std::vector<int> use(cand.size());
-  for (std::size_t i = 0; i < cand.size(); ++i) use[i] = static_cast<int>(i);
-  if (static_cast<int>(use.size()) > max_vote) {
-    std::stable_sort(use.begin(), use.end(), [&](int x, int y) { return cand[x].weight > cand[y].weight; });
-    use.resize(static_cast<std::size_t>(max_vote));
-    std::sort(use.begin(), use.end());
-  }
+  const std::vector<int> use = top_weighted(cand, max_vote);  // the vote is quadratic, capped as the seeding is
   const int n = static_cast<int>(use.size());
   for (const Eigen::Vector3d& a : axes) {
     const Eigen::Matrix3d R = (2.0 * a * a.transpose() - Eigen::Matrix3d::Identity()) * T.linear();

@@ -77,6 +77,18 @@ TEST(Seeding, NonFiniteCandidatesAreIgnored) {
   EXPECT_EQ(h.num_used, 350);
 }
 
+TEST(TopWeighted, KeepsTheHeaviestFiniteMatchesTiesByIndexInInputOrder) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  PointMatches m;
+  for (float w : {0.5f, 2.f, 1.f, 2.f, 3.f, 1.f}) m.push_back({{0, 0, 0}, {1, 1, 1}, w});
+  m[4].q.y() = nan;  // the heaviest is not finite: never kept
+  EXPECT_EQ(top_weighted(m, 3), (std::vector<int>{1, 2, 3}));  // 2, 2, then the first of the two 1s
+  EXPECT_EQ(top_weighted(m, 100), (std::vector<int>{0, 1, 2, 3, 5}));
+  EXPECT_TRUE(top_weighted(m, 0).empty());
+  m[3].weight = std::numeric_limits<float>::infinity();
+  EXPECT_EQ(top_weighted(m, 2), (std::vector<int>{1, 2}));
+}
+
 TEST(Seeding, IdenticalForOneAndTwoThreads) {
   const Eigen::Isometry3d T = test::random_pose(24, 2.0);
   const PointMatches m = make_matches(1200, 0.1, T, 4);

@@ -241,6 +241,7 @@ void expect_weights_error(const std::string& name, const std::string& path, cons
   EXPECT_EQ(r.signal, 0) << r.err;
   EXPECT_EQ(r.code, 3) << r.all();
   EXPECT_NE(r.err.find(expect), std::string::npos) << r.err;
+  if (path.rfind(::testing::TempDir(), 0) == 0) std::remove(path.c_str());  // only the files this test wrote
 }
 
 }  // namespace

@@ -29,6 +29,10 @@ struct Hypothesis {
   int runner_up = 0;    ///< inliers of the best hypothesis sharing under half its inliers with the winner (0 if none)
 };
 
+/// @brief Indices of the at most @p max_n highest-weight matches with finite points and weight (ties by the lower
+///        index), in input order: the cap every quadratic pass over candidates applies.
+std::vector<int> top_weighted(const PointMatches& matches, int max_n);
+
 /// @brief Builds the compatibility graph over @p matches, grows seeds by second-order compatibility, fits each
 ///        seed's consensus set by weighted SVD, and returns the hypothesis with the most inliers (refit on them).
 ///        Deterministic: every tie is broken by the lower candidate index, whatever the thread count.
