@@ -19,9 +19,9 @@ Metrics per group (paper definitions): registration recall RR (RRE/RTE under the
 indoor-lidar 15 deg / 0.3 m, outdoor 5 deg / 2 m, object 15 deg / 0.03 m), mean RRE / RTE over the successes,
 inlier ratio IR (mean over pairs of gt_inlier_ratio, the fraction of the candidate correspondences within the
 CLI's inlier radius under the ground truth; 0 for a run that failed), feature-match recall FMR (fraction of
-pairs with IR > 5 %), agreement (fraction of pairs where `valid` == success), false-valid count, errors and
-timeouts, median pipeline time (timings_s.total of the completed runs). Groups: real per kind, real and
-synthetic per overlap class (meta.json overlap src@2v: >= 30 %, 10-30 %), synthetic upright vs re-posed.
+pairs with IR > 5 %), confirmed (valid and right), agreement (fraction of pairs where `valid` == success),
+false-valid count, errors and timeouts, median pipeline time (timings_s.total of the completed runs). Groups:
+real per kind, real and synthetic per overlap class (meta.json overlap src@2v: >= 30 %, 10-30 %), synthetic upright vs re-posed.
 
 Decision ("wins"): on the decision set D = real pairs + synthetic RE-POSED pairs (the same pairs for both), the
 candidate wins iff (successes on D, mean IR on D) is lexicographically greater than the reference's, with IR
@@ -370,6 +370,7 @@ def summarise(items):
         "rte": statistics.mean(r["rte"] for _, r in succ) if succ else None,
         "ir": statistics.mean(irs),
         "fmr": sum(1 for x in irs if x > FMR_TAU) / n,
+        "confirmed": sum(1 for _, r in items if r["valid"] and r["success"]),
         "agree": sum(1 for _, r in items if r["valid"] == r["success"]) / n,
         "false_valid": sum(1 for _, r in items if r["valid"] and not r["success"]),
         "errors": sum(1 for _, r in items if r["status"] != "ok"),
@@ -465,7 +466,8 @@ def markdown(info, metrics, method_names, decision):
              ", ".join(f"{k} `config/{v}`" for k, v in KIND_CONFIG.items()))
     L.append("- success: indoor RRE < 15 deg & RTE < 0.3 m; object RRE < 15 deg & RTE < 0.03 m; outdoor RRE < 5 deg "
              "& RTE < 2 m. IR = mean gt_inlier_ratio of the candidate correspondences (0 for failed runs); "
-             "FMR = pairs with IR > 5 %; agree = valid flag equals success; FV = valid but wrong; "
+             "FMR = pairs with IR > 5 %; confirmed = valid and right; agree = valid flag equals success; "
+             "FV = valid but wrong; "
              "err = errors + timeouts; t = median pipeline seconds.")
     L.append("")
     L.append("## Summary (RR = registration recall)")
@@ -474,8 +476,8 @@ def markdown(info, metrics, method_names, decision):
             ("DECISION SET (real + synth reposed)", "decision set")]
     cols = [c for c in cols if c[0] in metrics]
     L.append("| method | " + " | ".join(f"RR {n}" for _, n in cols) + " | " +
-             " | ".join(f"IR {n}" for _, n in cols) + " | t med s |")
-    L.append("|---" * (1 + 2 * len(cols) + 1) + "|")
+             " | ".join(f"IR {n}" for _, n in cols) + " | confirmed decision set | t med s |")
+    L.append("|---" * (1 + 2 * len(cols) + 2) + "|")
     for m in method_names:
         rr = []
         ir = []
@@ -484,7 +486,10 @@ def markdown(info, metrics, method_names, decision):
             rr.append(f"{s['successes']}/{s['n']} ({100 * s['rr']:.0f}%)" if s else "-")
             ir.append(f3(s["ir"]) if s else "-")
         tall = metrics.get("ALL", {}).get(m)
-        L.append(f"| {m} | " + " | ".join(rr) + " | " + " | ".join(ir) + f" | {f3(tall and tall['time_med_s'], 2)} |")
+        dset = metrics.get("DECISION SET (real + synth reposed)", {}).get(m)
+        conf = f"{dset['confirmed']}/{dset['n']}" if dset else "-"
+        L.append(f"| {m} | " + " | ".join(rr) + " | " + " | ".join(ir) +
+                 f" | {conf} | {f3(tall and tall['time_med_s'], 2)} |")
     L.append("")
     L.append("## Per group")
     L.append("")
