@@ -561,8 +561,12 @@ Pair Generator::outdoor(int index) const {
   double best_miss = 1e9;
   Eigen::Isometry3d best_T = Eigen::Isometry3d::Identity();
   double best_d = 0.0;
+  // Spacing 2-10 m first; a miss moves the window (x1.8 further when the overlap is too high, back towards the
+  // target when too low), so low-overlap ranges reach KITTI-like spacings of 10-60 m. Pairs in range at the
+  // first attempt are unchanged by the steering.
+  double d_lo = 2.0, d_hi = 10.0;
   for (int a = 0; a < cfg_.max_attempts; ++a) {
-    const double d = (rng.chance(0.5) ? 1.0 : -1.0) * rng.uniform(2.0, 10.0);
+    const double d = (rng.chance(0.5) ? 1.0 : -1.0) * rng.uniform(d_lo, d_hi);
     const Eigen::Isometry3d Ts = sensor_pose(x0 + d, lane + rng.normal(0.0, 0.4), rng.normal(0.0, 3.0) * kDeg);
     Cloud src = lidar_scan(scene.world, lidar, Ts, hash_key(pair_seed, 2 + static_cast<std::uint64_t>(a)));
     if (cfg_.fragment_voxel > 0.0) src = detail::voxel_centroids(src, cfg_.fragment_voxel);
@@ -582,6 +586,15 @@ Pair Generator::outdoor(int index) const {
     if (miss == 0.0) {
       pair.in_range = true;
       break;
+    }
+    const double at = std::fabs(d);
+    if (ov.src2 > cfg_.overlap_max) {
+      d_lo = at;
+      d_hi = std::min(0.75 * lidar.max_range, 1.8 * at);
+      if (d_hi <= d_lo) d_lo = 0.5 * d_hi;
+    } else {
+      d_hi = at;
+      d_lo = 0.5 * at;
     }
   }
   pair.tgt = tgt;

@@ -297,6 +297,27 @@ TEST(Generator, OutdoorLidarPairHasExactGt) {
   EXPECT_NE(p.meta_json.find("\"kind\": \"outdoor\""), std::string::npos);
 }
 
+TEST(Generator, OutdoorLowOverlapRangeIsReachedByWiderSpacing) {
+  // The default 2-10 m spacing gives overlaps of 0.6-0.9; a 0.3-0.5 request must steer the spacing out to KITTI-like
+  // distances (> 10 m) instead of silently keeping an out-of-range pair.
+  GeneratorConfig c = small_outdoor(77);
+  c.overlap_min = 0.3;
+  c.overlap_max = 0.5;
+  c.max_attempts = 12;
+  int in_range = 0;
+  for (int i = 0; i < 3; ++i) {
+    const Pair p = Generator(c, nullptr).generate(i);
+    const auto m = nlohmann::json::parse(p.meta_json);
+    const double dist = m["sensor"]["scan_distance_m"].get<double>();
+    if (!p.in_range) continue;
+    ++in_range;
+    EXPECT_GE(p.overlap.src2, 0.3) << i;
+    EXPECT_LE(p.overlap.src2, 0.5) << i;
+    EXPECT_GT(dist, 10.0) << i;
+  }
+  EXPECT_GE(in_range, 2);
+}
+
 TEST(Io, PcdAndGtRoundTrip) {
   Cloud c{Eigen::Vector3f(1.f, -2.f, 3.5f), Eigen::Vector3f(0.f, 1e-7f, -1e6f)};
   const auto d = temp_dir("io");
