@@ -12,6 +12,9 @@ Pairs (read only; nothing here is ever trained on):
              pools' seeds, checked), generated once into training/data_cache/gate_<kind>/upright/ with
              --rotation none, plus a RE-POSED copy of each (seeded uniform SO(3) rotation and offset applied to
              src, gt updated; outdoor: uniform yaw, +-5 deg roll/pitch) written once into .../reposed/.
+  far        outdoor only: --synth-far pairs (16) with seed --synth-seed + 2 whose scans igasa_synth spaces
+             20-40 m apart (overlap 0.25-0.5; the training pools' default spacing is 2-10 m), re-posed the same
+             way into .../far_reposed/; part of the decision set.
 Methods: candidate (learned), shipped (learned, when a shipped file exists and differs), random-init (the same
 network, `export.py --random-init --seed 1` with the candidate's igasa.model_config), fpfh, hybrid (candidate),
 hybrid-shipped (the shipped file + fpfh: what users run today; reported, not part of the decision).
@@ -245,6 +248,41 @@ def ensure_synthetic(a, synth_bin, gate_dir, kind):
     return pairs
 
 
+# The far set: scans further apart than the training pools' (outdoor: igasa_synth steers the spacing to this
+# overlap range, 20-40 m, where KITTI's benchmark pairs are >= 10 m apart). Empty range = no far set for the kind.
+FAR_OVERLAP = {"outdoor": (0.25, 0.5)}
+
+
+def ensure_far(a, synth_bin, gate_dir, kind):
+    """The far upright set: --synth-far pairs, seed --synth-seed + 2, in gate_dir/far_upright (generated once)."""
+    from igasa import data as D
+    if kind not in FAR_OVERLAP or a.synth_far <= 0:
+        return []
+    lo_ov, hi_ov = FAR_OVERLAP[kind]
+    seed = a.synth_seed + 2
+    up = os.path.join(gate_dir, "far_upright")
+    missing = [i for i in range(a.synth_far) if not os.path.isfile(os.path.join(up, f"{i:06d}", "meta.json"))]
+    if missing:
+        log(f"generating {len(missing)} far synthetic {kind} pairs (seed {seed}, overlap {lo_ov}-{hi_ov}) into {up}")
+        cmd = [synth_bin, "--kind", kind, "--pairs", str(a.synth_far), "--out", up, "--seed", str(seed),
+               "--overlap-min", str(lo_ov), "--overlap-max", str(hi_ov), "--rotation", "none",
+               "--threads", str(a.threads), "--quiet"]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise SystemExit(f"igasa_synth failed ({r.returncode}): {' '.join(cmd)}\n{r.stderr[-2000:]}")
+    pairs = []
+    for i in range(a.synth_far):
+        d = os.path.join(up, f"{i:06d}")
+        m = json.load(open(os.path.join(d, "meta.json")))
+        if int(m.get("seed", -1)) != seed:
+            raise SystemExit(f"{d}: seed {m.get('seed')} != {seed}")
+        ov = D.meta_overlap(m)
+        if ov is None:
+            raise SystemExit(f"{d}/meta.json states no overlap")
+        pairs.append(Pair(f"{i:06d}", d, kind, ov, "synth-far", "upright"))
+    return pairs
+
+
 def repose_rotation(rng, kind):
     from igasa import data as D
     import numpy as np
@@ -255,9 +293,9 @@ def repose_rotation(rng, kind):
     return D.uniform_so3(rng)
 
 
-def reposed_copy(p, gate_dir, seed, index):
-    """src' = A src (A: seeded rotation + offset), gt' = gt A^-1: written once, reused."""
-    d = os.path.join(gate_dir, "reposed", p.id)
+def reposed_copy(p, gate_dir, seed, index, sub="reposed"):
+    """src' = A src (A: seeded rotation + offset), gt' = gt A^-1: written once into gate_dir/sub, reused."""
+    d = os.path.join(gate_dir, sub, p.id)
     done = os.path.join(d, "meta.json")
     if not os.path.isfile(done):
         import numpy as np
@@ -277,7 +315,7 @@ def reposed_copy(p, gate_dir, seed, index):
         m["gate_repose"] = {"applied_to_src": A.tolist(), "seed": [seed, 7, index],
                             "rot_deg": float(math.degrees(math.acos(max(-1, min(1, (np.trace(A[:3, :3]) - 1) / 2)))))}
         atomic_json(done, m)  # last: marks the copy complete
-    return Pair(p.id, d, p.kind, p.overlap, "synth", "reposed")
+    return Pair(p.id, d, p.kind, p.overlap, p.source, "reposed")
 
 
 def select_limited(pairs, n):
@@ -391,6 +429,7 @@ def groups_of(pairs):
         for c, _, _ in CLASSES:
             g.append((f"synth {pose}: {c}",
                       lambda p, pose=pose, c=c: p.source == "synth" and p.pose == pose and p.ov_class() == c))
+    g.append(("synth far reposed: all", lambda p: p.source == "synth-far"))
     g.append(("DECISION SET (real + synth reposed)", lambda p: p.source == "real" or p.pose == "reposed"))
     return g
 
@@ -459,6 +498,8 @@ def markdown(info, metrics, method_names, decision):
     L.append(f"- pairs: real {info['n_real']} ({info['real_root'] or 'absent'}; "
              f"kinds {', '.join(info['real_kinds'])}), "
              f"synthetic {info['n_synth']} x (upright, re-posed), seed {info['synth_seed']}"
+             + (f", far {info['n_far']} re-posed (seed {info['synth_seed'] + 2}, scans 20-40 m apart)"
+                if info.get('n_far') else "")
              + (f", --limit {info['limit']}" if info['limit'] else "") +
              f"; per-pair timeout {info['timeout_s']} s, {info['threads']} thread(s); "
              f"{info['cached_runs']} of {info['total_runs']} runs from the cache")
@@ -473,7 +514,7 @@ def markdown(info, metrics, method_names, decision):
     L.append("## Summary (RR = registration recall)")
     L.append("")
     cols = [("real: all", "real"), ("synth upright: all", "syn upright"), ("synth reposed: all", "syn re-posed"),
-            ("DECISION SET (real + synth reposed)", "decision set")]
+            ("synth far reposed: all", "syn far re-posed"), ("DECISION SET (real + synth reposed)", "decision set")]
     cols = [c for c in cols if c[0] in metrics]
     L.append("| method | " + " | ".join(f"RR {n}" for _, n in cols) + " | " +
              " | ".join(f"IR {n}" for _, n in cols) + " | confirmed decision set | t med s |")
@@ -527,8 +568,9 @@ def model_card(info, metrics, decision):
              f"- iterations: {meta.get('igasa.iterations', '?')}; git {meta.get('igasa.git_sha', '?')}",
              f"- configuration: `{meta.get('igasa.model_config', '?')}`",
              f"- gate ({info['date']}, {info['n_real']} real + {info['n_synth']} synthetic pairs"
+             + (f" + {info['n_far']} far" if info.get('n_far') else "")
              + (f", --limit {info['limit']}" if info['limit'] else "") + "):"]
-    for g in ("real: all", "synth upright: all", "synth reposed: all", D):
+    for g in ("real: all", "synth upright: all", "synth reposed: all", "synth far reposed: all", D):
         s = metrics.get(g, {}).get("candidate")
         if s:
             lines.append(f"  - {g}: RR {s['successes']}/{s['n']}, IR {s['ir']:.3f}, FMR {100 * s['fmr']:.0f}%")
@@ -558,6 +600,9 @@ def parse_args(argv=None):
                     help="real pairs folder (default $IGASA_SHARED_DATA or <repo>/../shared/data); 'none' = skip")
     ap.add_argument("--real-kinds", default=None, help="comma-separated kinds (default: indoor,object / outdoor)")
     ap.add_argument("--synth-pairs", type=int, default=40)
+    ap.add_argument("--synth-far", type=int, default=16,
+                    help="far pairs (outdoor only: scans 20-40 m apart, overlap 0.25-0.5), re-posed, in the "
+                         "decision set; 0 = none")
     ap.add_argument("--synth-seed", type=int, default=909090)
     ap.add_argument("--no-synth", action="store_true")
     ap.add_argument("--gate-dir", default=None, help="default training/data_cache/gate_<kind>")
@@ -681,11 +726,17 @@ def main(argv=None):
         synth_bin = find_binary(a.synth, "igasa_synth", "synth")
         synth_up = select_limited(ensure_synthetic(a, synth_bin, gate_dir, kind), a.limit)
     synth_rep = [reposed_copy(p, gate_dir, a.synth_seed + 1, int(p.id)) for p in synth_up]
-    pairs = reals + synth_up + synth_rep
+    far = []
+    if not a.no_synth and kind in FAR_OVERLAP and a.synth_far > 0:
+        if a.synth_seed + 2 in seeds:
+            raise SystemExit(f"far-set seed {a.synth_seed + 2} is a training pool's seed: pick another --synth-seed")
+        far = [reposed_copy(p, gate_dir, a.synth_seed + 3, int(p.id), "far_reposed")
+               for p in ensure_far(a, synth_bin, gate_dir, kind)]
+    pairs = reals + synth_up + synth_rep + far
     if not pairs:
         raise SystemExit("no pairs to evaluate")
-    log(f"{kind} model; {len(reals)} real, {len(synth_up)} synthetic x 2 poses; methods {', '.join(methods)}; "
-        f"CLI {register}")
+    log(f"{kind} model; {len(reals)} real, {len(synth_up)} synthetic x 2 poses, {len(far)} far re-posed; "
+        f"methods {', '.join(methods)}; CLI {register}")
 
     # ---- runs (cached)
     cache_path = os.path.join(gate_dir, "results.json")
@@ -749,7 +800,7 @@ def main(argv=None):
             "candidate": show_path(cand_src), "candidate_sha": cand_sha, "candidate_meta": meta,
             "candidate_dtypes": dtypes, "shipped": show_path(shipped) if shipped else None,
             "shipped_sha": shipped_sha, "n_real": len(reals), "real_root": real_root, "real_kinds": real_kinds,
-            "n_synth": len(synth_up), "synth_seed": a.synth_seed, "limit": a.limit, "timeout_s": a.timeout,
+            "n_synth": len(synth_up), "n_far": len(far), "synth_seed": a.synth_seed, "limit": a.limit, "timeout_s": a.timeout,
             "threads": a.threads, "cached_runs": cached_runs, "total_runs": total, "dest_name": dest_name,
             "elapsed_s": round(time.time() - t_start, 1)}
 
