@@ -123,8 +123,8 @@ std::pair<FailureReason, std::string> source_stage(const std::string& name, cons
   }
 }
 
-/// Half-turns of @p T's rotation about the normal of its overlap's dominant plane and six axes in that plane, every
-/// 30 deg (the in-plane principal axes are ill-defined when the overlap is round; the overlap = the source points
+/// Half-turns of @p T's rotation about the normal of its overlap's dominant plane and twelve axes in that plane,
+/// every 15 deg (the in-plane principal axes are ill-defined when the overlap is round; the overlap = the source points
 /// with a target point within @p max_d, in the target frame), each with the translation the candidates @p cand
 /// vote for: the densest cluster (radius @p vote_r) of q - R p. Rotation-invariant descriptors confuse a surface
 /// with its turned copy, and the poses that confusion yields are half-turns of the truth about such an axis.
@@ -146,8 +146,8 @@ std::vector<Eigen::Isometry3d> half_turns(const Cloud& src, const KdTree& tgt_tr
   for (const auto& x : ov) cov += (x - c) * (x - c).transpose();
   const Eigen::Matrix3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors();  // ascending
   std::vector<Eigen::Vector3d> axes{ev.col(0).normalized()};
-  for (int k = 0; k < 6; ++k) {
-    const double phi = k * 3.14159265358979323846 / 6.0;
+  for (int k = 0; k < 12; ++k) {
+    const double phi = k * 3.14159265358979323846 / 12.0;
     axes.push_back((std::cos(phi) * ev.col(2) + std::sin(phi) * ev.col(1)).normalized());
   }
   const std::vector<int> use = top_weighted(cand, max_vote);  // the vote is quadratic, capped as the seeding is
@@ -469,19 +469,38 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     tc = Clock::now();
     const double res = cfg_.validation.precision_factor * v;
     const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
+    // The geometry pulls each turn in: ICP with a wide capture (4 v); a pose that slides further than 15 deg or
+    // 8 v from its turn has found some other alignment and is not this turn's. The axes are 15 deg apart, so a
+    // turn starts within 15 deg of any half-turn of the pose. The three best get the usual polish.
+    const int iters = std::max(1, cfg_.icp.iterations);
+    auto pulled_in = [&](const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from, double cap, Eigen::Isometry3d* out) {
+      const IcpResult icp = point_to_plane_icp(src.points, tgt.points, tgt.normals, *tgt.tree, from, cap * v, iters,
+                                               cfg_.icp.epsilon);
+      const Eigen::Isometry3d Th = icp.iterations > 0 && icp.T.matrix().allFinite() ? icp.T : from;
+      if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > 15.0 || translation_error(Th, T0) > 8.0 * v)
+        return false;
+      *out = Th;
+      return true;
+    };
+    struct Turn {
+      int n;
+      std::size_t k;
+      Eigen::Isometry3d T0, T;
+    };
+    std::vector<Turn> turns;
+    const auto T0s = half_turns(src.points, *tgt.tree, cand, Tf, cfg_.validation.inlier_factor * v, sp.inlier_radius,
+                                std::max(3, sp.max_candidates));
+    for (std::size_t k = 0; k < T0s.size(); ++k) {
+      Eigen::Isometry3d Th;
+      if (pulled_in(T0s[k], T0s[k], 4.0, &Th))
+        turns.push_back({precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res), k, T0s[k], Th});
+    }
+    std::sort(turns.begin(), turns.end(), [](const Turn& a, const Turn& b) { return a.n != b.n ? a.n > b.n : a.k < b.k; });
     int best_n = -1;
     Eigen::Isometry3d best_T = Tf;
-    for (const Eigen::Isometry3d& T0 : half_turns(src.points, *tgt.tree, cand, Tf, cfg_.validation.inlier_factor * v,
-                                                  sp.inlier_radius, std::max(3, sp.max_candidates))) {
-      // The geometry pulls the turn in: ICP with a wide capture (4 v), then the usual polish; a pose that slides
-      // further than 15 deg or 8 v from the turn has found some other alignment and is not this turn's.
-      Eigen::Isometry3d Th = T0;
-      for (const double cap : {4.0, cfg_.icp.max_distance_factor}) {
-        const IcpResult icp = point_to_plane_icp(src.points, tgt.points, tgt.normals, *tgt.tree, Th, cap * v,
-                                                 std::max(1, cfg_.icp.iterations), cfg_.icp.epsilon);
-        if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
-      }
-      if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > 15.0 || translation_error(Th, T0) > 8.0 * v) continue;
+    for (std::size_t i = 0; i < turns.size() && i < 3; ++i) {  // the polish decides among the three best
+      Eigen::Isometry3d Th;
+      if (!pulled_in(turns[i].T0, turns[i].T, cfg_.icp.max_distance_factor, &Th)) continue;
       const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
       if (n > best_n) best_n = n, best_T = Th;
     }
