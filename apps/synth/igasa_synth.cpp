@@ -97,7 +97,9 @@ int main(int argc, char** argv) {
   app.add_option("--first", first, "index of the first pair (to shard a pool over several runs)")->check(CLI::NonNegativeNumber);
   app.add_option("--overlap-min", omin, "lowest accepted overlap, src@2v (default 0.1 indoor, 0.3 outdoor)")
       ->check(CLI::Range(0.0, 1.0));
-  app.add_option("--overlap-max", omax, "highest accepted overlap (default 0.7 indoor, 1.0 outdoor; outdoor steers the scan spacing, 2-60 m)")->check(CLI::Range(0.0, 1.0));
+  app.add_option("--overlap-max", omax,
+                 "highest accepted overlap (default 0.7 indoor, 1.0 outdoor; outdoor steers the scan spacing, 2-60 m)")
+      ->check(CLI::Range(0.0, 1.0));
   app.add_option("--rotation", rotation, "re-pose of src: any (uniform SO(3)), upright (yaw), none "
                                          "(default any indoor, upright outdoor)")
       ->check(CLI::IsMember({"any", "upright", "none"}));

@@ -473,7 +473,8 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     // 8 v from its turn has found some other alignment and is not this turn's. The axes are 15 deg apart, so a
     // turn starts within 15 deg of any half-turn of the pose. The three best get the usual polish.
     const int iters = std::max(1, cfg_.icp.iterations);
-    auto pulled_in = [&](const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from, double cap, Eigen::Isometry3d* out) {
+    auto pulled_in = [&](const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from, double cap,
+                         Eigen::Isometry3d* out) {
       const IcpResult icp = point_to_plane_icp(src.points, tgt.points, tgt.normals, *tgt.tree, from, cap * v, iters,
                                                cfg_.icp.epsilon);
       const Eigen::Isometry3d Th = icp.iterations > 0 && icp.T.matrix().allFinite() ? icp.T : from;
@@ -495,7 +496,8 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
       if (pulled_in(T0s[k], T0s[k], 4.0, &Th))
         turns.push_back({precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res), k, T0s[k], Th});
     }
-    std::sort(turns.begin(), turns.end(), [](const Turn& a, const Turn& b) { return a.n != b.n ? a.n > b.n : a.k < b.k; });
+    std::sort(turns.begin(), turns.end(),
+              [](const Turn& a, const Turn& b) { return a.n != b.n ? a.n > b.n : a.k < b.k; });
     int best_n = -1;
     Eigen::Isometry3d best_T = Tf;
     for (std::size_t i = 0; i < turns.size() && i < 3; ++i) {  // the polish decides among the three best
