@@ -13,8 +13,8 @@ Pairs (read only; nothing here is ever trained on):
              --rotation none, plus a RE-POSED copy of each (seeded uniform SO(3) rotation and offset applied to
              src, gt updated; outdoor: uniform yaw, +-5 deg roll/pitch) written once into .../reposed/.
   far        outdoor only: --synth-far pairs (16) with seed --synth-seed + 2 whose scans igasa_synth spaces
-             20-40 m apart (overlap 0.25-0.5; the training pools' default spacing is 2-10 m), re-posed the same
-             way into .../far_reposed/; part of the decision set.
+             20-40 m apart (overlap 0.25-0.5; the training pools' default spacing is 2-10 m), upright, plus a
+             re-posed copy of each (the same way) in .../far_reposed/; the re-posed copies are in the decision set.
 Methods: candidate (learned), shipped (learned, when a shipped file exists and differs), random-init (the same
 network, `export.py --random-init --seed 1` with the candidate's igasa.model_config), fpfh, hybrid (candidate),
 hybrid-shipped (the shipped file + fpfh: what users run today; reported, not part of the decision).
@@ -429,7 +429,8 @@ def groups_of(pairs):
         for c, _, _ in CLASSES:
             g.append((f"synth {pose}: {c}",
                       lambda p, pose=pose, c=c: p.source == "synth" and p.pose == pose and p.ov_class() == c))
-    g.append(("synth far reposed: all", lambda p: p.source == "synth-far"))
+    for pose in ("upright", "reposed"):
+        g.append((f"synth far {pose}: all", lambda p, pose=pose: p.source == "synth-far" and p.pose == pose))
     g.append(("DECISION SET (real + synth reposed)", lambda p: p.source == "real" or p.pose == "reposed"))
     return g
 
@@ -498,7 +499,7 @@ def markdown(info, metrics, method_names, decision):
     L.append(f"- pairs: real {info['n_real']} ({info['real_root'] or 'absent'}; "
              f"kinds {', '.join(info['real_kinds'])}), "
              f"synthetic {info['n_synth']} x (upright, re-posed), seed {info['synth_seed']}"
-             + (f", far {info['n_far']} re-posed (seed {info['synth_seed'] + 2}, scans 20-40 m apart)"
+             + (f", far {info['n_far']} x (upright, re-posed) (seed {info['synth_seed'] + 2}, scans 20-40 m apart)"
                 if info.get('n_far') else "")
              + (f", --limit {info['limit']}" if info['limit'] else "") +
              f"; per-pair timeout {info['timeout_s']} s, {info['threads']} thread(s); "
@@ -514,7 +515,8 @@ def markdown(info, metrics, method_names, decision):
     L.append("## Summary (RR = registration recall)")
     L.append("")
     cols = [("real: all", "real"), ("synth upright: all", "syn upright"), ("synth reposed: all", "syn re-posed"),
-            ("synth far reposed: all", "syn far re-posed"), ("DECISION SET (real + synth reposed)", "decision set")]
+            ("synth far upright: all", "syn far upright"), ("synth far reposed: all", "syn far re-posed"),
+            ("DECISION SET (real + synth reposed)", "decision set")]
     cols = [c for c in cols if c[0] in metrics]
     L.append("| method | " + " | ".join(f"RR {n}" for _, n in cols) + " | " +
              " | ".join(f"IR {n}" for _, n in cols) + " | confirmed decision set | t med s |")
@@ -570,7 +572,8 @@ def model_card(info, metrics, decision):
              f"- gate ({info['date']}, {info['n_real']} real + {info['n_synth']} synthetic pairs"
              + (f" + {info['n_far']} far" if info.get('n_far') else "")
              + (f", --limit {info['limit']}" if info['limit'] else "") + "):"]
-    for g in ("real: all", "synth upright: all", "synth reposed: all", "synth far reposed: all", D):
+    for g in ("real: all", "synth upright: all", "synth reposed: all", "synth far upright: all",
+              "synth far reposed: all", D):
         s = metrics.get(g, {}).get("candidate")
         if s:
             lines.append(f"  - {g}: RR {s['successes']}/{s['n']}, IR {s['ir']:.3f}, FMR {100 * s['fmr']:.0f}%")
@@ -601,8 +604,8 @@ def parse_args(argv=None):
     ap.add_argument("--real-kinds", default=None, help="comma-separated kinds (default: indoor,object / outdoor)")
     ap.add_argument("--synth-pairs", type=int, default=40)
     ap.add_argument("--synth-far", type=int, default=16,
-                    help="far pairs (outdoor only: scans 20-40 m apart, overlap 0.25-0.5), re-posed, in the "
-                         "decision set; 0 = none")
+                    help="far pairs (outdoor only: scans 20-40 m apart, overlap 0.25-0.5), upright and re-posed "
+                         "(the re-posed copies in the decision set); 0 = none")
     ap.add_argument("--synth-seed", type=int, default=909090)
     ap.add_argument("--no-synth", action="store_true")
     ap.add_argument("--gate-dir", default=None, help="default training/data_cache/gate_<kind>")
@@ -730,12 +733,12 @@ def main(argv=None):
     if not a.no_synth and kind in FAR_OVERLAP and a.synth_far > 0:
         if a.synth_seed + 2 in seeds:
             raise SystemExit(f"far-set seed {a.synth_seed + 2} is a training pool's seed: pick another --synth-seed")
-        far = [reposed_copy(p, gate_dir, a.synth_seed + 3, int(p.id), "far_reposed")
-               for p in ensure_far(a, synth_bin, gate_dir, kind)]
+        far_up = ensure_far(a, synth_bin, gate_dir, kind)
+        far = far_up + [reposed_copy(p, gate_dir, a.synth_seed + 3, int(p.id), "far_reposed") for p in far_up]
     pairs = reals + synth_up + synth_rep + far
     if not pairs:
         raise SystemExit("no pairs to evaluate")
-    log(f"{kind} model; {len(reals)} real, {len(synth_up)} synthetic x 2 poses, {len(far)} far re-posed; "
+    log(f"{kind} model; {len(reals)} real, {len(synth_up)} synthetic x 2 poses, {len(far) // 2} far x 2 poses; "
         f"methods {', '.join(methods)}; CLI {register}")
 
     # ---- runs (cached)
@@ -800,7 +803,7 @@ def main(argv=None):
             "candidate": show_path(cand_src), "candidate_sha": cand_sha, "candidate_meta": meta,
             "candidate_dtypes": dtypes, "shipped": show_path(shipped) if shipped else None,
             "shipped_sha": shipped_sha, "n_real": len(reals), "real_root": real_root, "real_kinds": real_kinds,
-            "n_synth": len(synth_up), "n_far": len(far), "synth_seed": a.synth_seed, "limit": a.limit, "timeout_s": a.timeout,
+            "n_synth": len(synth_up), "n_far": len(far) // 2, "synth_seed": a.synth_seed, "limit": a.limit, "timeout_s": a.timeout,
             "threads": a.threads, "cached_runs": cached_runs, "total_runs": total, "dest_name": dest_name,
             "elapsed_s": round(time.time() - t_start, 1)}
 
