@@ -11,7 +11,8 @@ namespace {
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
-/// Per-point nearest target within max distance; -1 when none. Parallel, but every slot is written once.
+}  // namespace
+
 std::vector<int> match_points(const Cloud& src, const KdTree& tree, const Eigen::Isometry3d& T, double max_d) {
   const int n = static_cast<int>(src.size());
   std::vector<int> nn(n, -1);
@@ -25,7 +26,6 @@ std::vector<int> match_points(const Cloud& src, const KdTree& tree, const Eigen:
   }
   return nn;
 }
-}  // namespace
 
 IcpResult point_to_plane_icp(const Cloud& src, const Cloud& tgt, const std::vector<Eigen::Vector3f>& nrm,
                              const KdTree& tree, const Eigen::Isometry3d& T0, double max_d, int iterations,

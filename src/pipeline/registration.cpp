@@ -132,11 +132,9 @@ std::pair<FailureReason, std::string> source_stage(const std::string& name, cons
 std::vector<Eigen::Isometry3d> half_turns(const Cloud& src, const KdTree& tgt_tree, const PointMatches& cand,
                                           const Eigen::Isometry3d& T, double max_d, double vote_r, int max_vote) {
   std::vector<Eigen::Vector3d> ov;
-  for (const auto& p : src) {
-    const Eigen::Vector3d x = T * p.cast<double>();
-    float d2 = 0;
-    if (tgt_tree.nearest(x.cast<float>(), &d2) >= 0 && d2 < max_d * max_d) ov.push_back(x);
-  }
+  const std::vector<int> nn = match_points(src, tgt_tree, T, max_d);
+  for (std::size_t i = 0; i < src.size(); ++i)
+    if (nn[i] >= 0) ov.push_back(T * src[i].cast<double>());
   std::vector<Eigen::Isometry3d> out;
   if (ov.size() < 10 || cand.size() < 3) return out;
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
@@ -484,9 +482,9 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
       return true;
     };
     struct Turn {
-      int n;
-      std::size_t k;
-      Eigen::Isometry3d T0, T;
+      int n;          // precise points after the wide ICP
+      std::size_t k;  // index of the turn in T0s
+      Eigen::Isometry3d T;
     };
     std::vector<Turn> turns;
     const auto T0s = half_turns(src.points, *tgt.tree, cand, Tf, cfg_.validation.inlier_factor * v, sp.inlier_radius,
@@ -494,7 +492,7 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     for (std::size_t k = 0; k < T0s.size(); ++k) {
       Eigen::Isometry3d Th;
       if (pulled_in(T0s[k], T0s[k], 4.0, &Th))
-        turns.push_back({precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res), k, T0s[k], Th});
+        turns.push_back({precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res), k, Th});
     }
     std::sort(turns.begin(), turns.end(),
               [](const Turn& a, const Turn& b) { return a.n != b.n ? a.n > b.n : a.k < b.k; });
@@ -502,7 +500,7 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     Eigen::Isometry3d best_T = Tf;
     for (std::size_t i = 0; i < turns.size() && i < 3; ++i) {  // the polish decides among the three best
       Eigen::Isometry3d Th;
-      if (!pulled_in(turns[i].T0, turns[i].T, cfg_.icp.max_distance_factor, &Th)) continue;
+      if (!pulled_in(T0s[turns[i].k], turns[i].T, cfg_.icp.max_distance_factor, &Th)) continue;
       const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
       if (n > best_n) best_n = n, best_T = Th;
     }

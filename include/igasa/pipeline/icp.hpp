@@ -30,6 +30,10 @@ Eigen::Matrix<double, 6, 6> normalized_information(const Cloud& src, const Cloud
                                                    const KdTree& tgt_tree, const Eigen::Isometry3d& T,
                                                    double max_distance, int* num_matches = nullptr);
 
+/// @brief For each source point under @p T, the index of its nearest target point when closer than @p max_d (m),
+///        else -1. Parallel; every slot is written once, so the result does not depend on the thread count.
+std::vector<int> match_points(const Cloud& src, const KdTree& tree, const Eigen::Isometry3d& T, double max_d);
+
 /// @brief Source points that lie precisely on the target surface under @p T: the nearest target point is closer
 ///        than @p max_distance (m) and the point-to-plane residual is below @p max_plane_residual (m). A true
 ///        alignment of two scans is precise where they overlap; a wrong one that superimposes surfaces is looser.
