@@ -1,6 +1,8 @@
 // safetensors reader: valid files, F16 widening, and every corruption the reader must catch with a clear error.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <fstream>
 #include <iterator>
@@ -16,8 +18,9 @@ using nn::Shape;
 using nn::Tensor;
 
 namespace {
+// Per process: CTest runs each test in its own process, two at a time, and several tests write "valid".
 std::string tmp_path(const std::string& name) {
-  return std::string(IGASA_BINARY_DIR) + "/test_weights_" + name + ".safetensors";
+  return std::string(IGASA_BINARY_DIR) + "/test_weights_" + std::to_string(::getpid()) + "_" + name + ".safetensors";
 }
 
 std::vector<unsigned char> slurp(const std::string& p) {
