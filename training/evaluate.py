@@ -46,7 +46,7 @@ def evaluate(weights, refs, rotations, repeats, crop_points, seed, small_deg=30.
     model.eval()
     cfg = model.cfg
     out = {}
-    loaded = [r.load() for r in refs]
+    loaded = [r.load(cfg["voxel_size"]) for r in refs]
     overlaps = [stored_overlap(r) for r in refs]
     for mode in rotations:
         mode_id = zlib.crc32(mode.encode())

@@ -15,6 +15,10 @@ Pairs (read only; nothing here is ever trained on):
   far        outdoor only: --synth-far pairs (16) with seed --synth-seed + 2 whose scans igasa_synth spaces
              20-40 m apart (overlap 0.25-0.5; the training pools' default spacing is 2-10 m), upright, plus a
              re-posed copy of each (the same way) in .../far_reposed/; the re-posed copies are in the decision set.
+  objects    indoor model only: --synth-objects igasa_synth --kind object pairs (16, seed --synth-seed + 4; one
+             catalogue model at 8-40 cm, two partial scans) run at the object voxel through config/object.yaml,
+             upright plus a re-posed copy (uniform SO(3)) in .../object_reposed/; the re-posed copies are in the
+             decision set.
 Methods: candidate (learned), shipped (learned, when a shipped file exists and differs), random-init (the same
 network, `export.py --random-init --seed 1` with the candidate's igasa.model_config), fpfh, hybrid (candidate),
 hybrid-shipped (the shipped file + fpfh: what users run today; reported, not part of the decision).
@@ -283,6 +287,40 @@ def ensure_far(a, synth_bin, gate_dir, kind):
     return pairs
 
 
+# The object set (indoor model only: object.yaml runs it at the object voxel): igasa_synth --kind object pairs,
+# single catalogue models scaled to 8-40 cm and scanned from two viewpoints, overlap 0.3-0.95 (the generator's
+# default), seed --synth-seed + 4.
+OBJECT_MODELS = ("indoor",)
+
+
+def ensure_objects(a, synth_bin, gate_dir, kind):
+    """The object upright set: --synth-objects pairs in gate_dir/object_upright (generated once)."""
+    from igasa import data as D
+    if kind not in OBJECT_MODELS or a.synth_objects <= 0:
+        return []
+    seed = a.synth_seed + 4
+    up = os.path.join(gate_dir, "object_upright")
+    missing = [i for i in range(a.synth_objects) if not os.path.isfile(os.path.join(up, f"{i:06d}", "meta.json"))]
+    if missing:
+        log(f"generating {len(missing)} synthetic object pairs (seed {seed}) into {up}")
+        cmd = [synth_bin, "--kind", "object", "--pairs", str(a.synth_objects), "--out", up, "--seed", str(seed),
+               "--rotation", "none", "--threads", str(a.threads), "--quiet"]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise SystemExit(f"igasa_synth failed ({r.returncode}): {' '.join(cmd)}\n{r.stderr[-2000:]}")
+    pairs = []
+    for i in range(a.synth_objects):
+        d = os.path.join(up, f"{i:06d}")
+        m = json.load(open(os.path.join(d, "meta.json")))
+        if int(m.get("seed", -1)) != seed or m.get("kind") != "object":
+            raise SystemExit(f"{d}: not an object pair of seed {seed}")
+        ov = D.meta_overlap(m)
+        if ov is None:
+            raise SystemExit(f"{d}/meta.json states no overlap")
+        pairs.append(Pair(f"{i:06d}", d, "object", ov, "synth-object", "upright"))
+    return pairs
+
+
 def repose_rotation(rng, kind):
     from igasa import data as D
     import numpy as np
@@ -303,7 +341,7 @@ def reposed_copy(p, gate_dir, seed, index, sub="reposed"):
         rng = np.random.default_rng((seed, 7, index))
         A = np.eye(4)
         A[:3, :3] = repose_rotation(rng, p.kind)
-        A[:3, 3] = rng.uniform(-1, 1, 3) * (10.0 if p.kind == "outdoor" else 2.0)
+        A[:3, 3] = rng.uniform(-1, 1, 3) * {"outdoor": 10.0, "object": 0.3}.get(p.kind, 2.0)
         src = D.read_points(os.path.join(p.dir, "src.pcd")).astype(np.float64)
         gt = D.read_matrix(os.path.join(p.dir, "gt.txt"))
         os.makedirs(d, exist_ok=True)
@@ -431,6 +469,8 @@ def groups_of(pairs):
                       lambda p, pose=pose, c=c: p.source == "synth" and p.pose == pose and p.ov_class() == c))
     for pose in ("upright", "reposed"):
         g.append((f"synth far {pose}: all", lambda p, pose=pose: p.source == "synth-far" and p.pose == pose))
+    for pose in ("upright", "reposed"):
+        g.append((f"synth object {pose}: all", lambda p, pose=pose: p.source == "synth-object" and p.pose == pose))
     g.append(("DECISION SET (real + synth reposed)", lambda p: p.source == "real" or p.pose == "reposed"))
     return g
 
@@ -501,6 +541,8 @@ def markdown(info, metrics, method_names, decision):
              f"synthetic {info['n_synth']} x (upright, re-posed), seed {info['synth_seed']}"
              + (f", far {info['n_far']} x (upright, re-posed) (seed {info['synth_seed'] + 2}, scans 20-40 m apart)"
                 if info.get('n_far') else "")
+             + (f", objects {info['n_objects']} x (upright, re-posed) (seed {info['synth_seed'] + 4})"
+                if info.get('n_objects') else "")
              + (f", --limit {info['limit']}" if info['limit'] else "") +
              f"; per-pair timeout {info['timeout_s']} s, {info['threads']} thread(s); "
              f"{info['cached_runs']} of {info['total_runs']} runs from the cache")
@@ -516,6 +558,7 @@ def markdown(info, metrics, method_names, decision):
     L.append("")
     cols = [("real: all", "real"), ("synth upright: all", "syn upright"), ("synth reposed: all", "syn re-posed"),
             ("synth far upright: all", "syn far upright"), ("synth far reposed: all", "syn far re-posed"),
+            ("synth object upright: all", "syn object upright"), ("synth object reposed: all", "syn object re-posed"),
             ("DECISION SET (real + synth reposed)", "decision set")]
     cols = [c for c in cols if c[0] in metrics]
     L.append("| method | " + " | ".join(f"RR {n}" for _, n in cols) + " | " +
@@ -571,9 +614,10 @@ def model_card(info, metrics, decision):
              f"- configuration: `{meta.get('igasa.model_config', '?')}`",
              f"- gate ({info['date']}, {info['n_real']} real + {info['n_synth']} synthetic pairs"
              + (f" + {info['n_far']} far" if info.get('n_far') else "")
+             + (f" + {info['n_objects']} object" if info.get('n_objects') else "")
              + (f", --limit {info['limit']}" if info['limit'] else "") + "):"]
     for g in ("real: all", "synth upright: all", "synth reposed: all", "synth far upright: all",
-              "synth far reposed: all", D):
+              "synth far reposed: all", "synth object upright: all", "synth object reposed: all", D):
         s = metrics.get(g, {}).get("candidate")
         if s:
             lines.append(f"  - {g}: RR {s['successes']}/{s['n']}, IR {s['ir']:.3f}, FMR {100 * s['fmr']:.0f}%")
@@ -606,6 +650,8 @@ def parse_args(argv=None):
     ap.add_argument("--synth-far", type=int, default=16,
                     help="far pairs (outdoor only: scans 20-40 m apart, overlap 0.25-0.5), upright and re-posed "
                          "(the re-posed copies in the decision set); 0 = none")
+    ap.add_argument("--synth-objects", type=int, default=16,
+                    help="indoor model only: synthetic object pairs (seed --synth-seed + 4), upright and re-posed")
     ap.add_argument("--synth-seed", type=int, default=909090)
     ap.add_argument("--no-synth", action="store_true")
     ap.add_argument("--gate-dir", default=None, help="default training/data_cache/gate_<kind>")
@@ -735,10 +781,17 @@ def main(argv=None):
             raise SystemExit(f"far-set seed {a.synth_seed + 2} is a training pool's seed: pick another --synth-seed")
         far_up = ensure_far(a, synth_bin, gate_dir, kind)
         far = far_up + [reposed_copy(p, gate_dir, a.synth_seed + 3, int(p.id), "far_reposed") for p in far_up]
-    pairs = reals + synth_up + synth_rep + far
+    objects = []
+    if not a.no_synth and kind in OBJECT_MODELS and a.synth_objects > 0:
+        if a.synth_seed + 4 in seeds:
+            raise SystemExit(f"object-set seed {a.synth_seed + 4} is a training pool's seed: pick another --synth-seed")
+        obj_up = select_limited(ensure_objects(a, synth_bin, gate_dir, kind), a.limit)
+        objects = obj_up + [reposed_copy(p, gate_dir, a.synth_seed + 5, int(p.id), "object_reposed") for p in obj_up]
+    pairs = reals + synth_up + synth_rep + far + objects
     if not pairs:
         raise SystemExit("no pairs to evaluate")
-    log(f"{kind} model; {len(reals)} real, {len(synth_up)} synthetic x 2 poses, {len(far) // 2} far x 2 poses; "
+    log(f"{kind} model; {len(reals)} real, {len(synth_up)} synthetic x 2 poses, {len(far) // 2} far x 2 poses, "
+        f"{len(objects) // 2} objects x 2 poses; "
         f"methods {', '.join(methods)}; CLI {register}")
 
     # ---- runs (cached)
@@ -803,7 +856,7 @@ def main(argv=None):
             "candidate": show_path(cand_src), "candidate_sha": cand_sha, "candidate_meta": meta,
             "candidate_dtypes": dtypes, "shipped": show_path(shipped) if shipped else None,
             "shipped_sha": shipped_sha, "n_real": len(reals), "real_root": real_root, "real_kinds": real_kinds,
-            "n_synth": len(synth_up), "n_far": len(far) // 2, "synth_seed": a.synth_seed, "limit": a.limit, "timeout_s": a.timeout,
+            "n_synth": len(synth_up), "n_far": len(far) // 2, "n_objects": len(objects) // 2, "synth_seed": a.synth_seed, "limit": a.limit, "timeout_s": a.timeout,
             "threads": a.threads, "cached_runs": cached_runs, "total_runs": total, "dest_name": dest_name,
             "elapsed_s": round(time.time() - t_start, 1)}
 

@@ -23,8 +23,10 @@ from igasa import data as D  # noqa: E402
 from igasa import preprocess as pp  # noqa: E402
 
 
-def pack(pools, out, budget_mib, voxel):
-    """Returns (pairs written, bytes written). Round-robin over the pools, in each pool's sorted order."""
+def pack(pools, out, budget_mib, voxel, model_voxel=0.05):
+    """Returns (pairs written, bytes written). Round-robin over the pools, in each pool's sorted order. Object pairs
+    stay at their own scale (training scales them on load, see data.PairRef.load) and are downsampled at the voxel
+    that becomes @p voxel there: voxel * object_voxel / model_voxel."""
     lists = [D.list_pair_dirs(p) for p in pools]
     os.makedirs(out, exist_ok=True)
     budget, used, n = budget_mib * 1024 * 1024, 0, 0
@@ -34,7 +36,8 @@ def pack(pools, out, budget_mib, voxel):
                 continue
             r = refs[i]
             s, t, T = r.load()
-            s, t = pp.voxel_downsample(s, voxel), pp.voxel_downsample(t, voxel)
+            v = voxel * r.object_voxel / model_voxel if r.object_voxel > 0 else voxel
+            s, t = pp.voxel_downsample(s, v), pp.voxel_downsample(t, v)
             size = 12 * (len(s) + len(t)) + 2048   # xyz float32 + headers, gt, meta
             if used + size > budget:
                 return n, used
@@ -47,7 +50,7 @@ def pack(pools, out, budget_mib, voxel):
             if os.path.isfile(meta):
                 shutil.copyfile(meta, os.path.join(d, "meta.json"))
             with open(os.path.join(d, "packed.json"), "w") as f:
-                json.dump({"from": r.src, "voxel": voxel}, f)
+                json.dump({"from": r.src, "voxel": v}, f)
             used += size
             n += 1
     return n, used
@@ -59,8 +62,9 @@ def main(argv=None):
     ap.add_argument("--out", required=True)
     ap.add_argument("--budget-mib", type=float, default=48.0)
     ap.add_argument("--voxel", type=float, default=0.025, help="m (half the indoor model's 0.05 m voxel)")
+    ap.add_argument("--model-voxel", type=float, default=0.05, help="the model's level-0 voxel (m), for object pairs")
     a = ap.parse_args(argv)
-    n, used = pack(a.pools, a.out, a.budget_mib, a.voxel)
+    n, used = pack(a.pools, a.out, a.budget_mib, a.voxel, a.model_voxel)
     print(f"[pack] {n} pairs, {used / 2**20:.1f} MiB -> {a.out}")
 
 

@@ -7,14 +7,24 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(cd "$here/.." && pwd)"
 venv="${IGASA_VENV:-/root/.cache/igasa/venv}"
-if [ ! -x "$venv/bin/python" ]; then
-  echo "creating $venv"
-  python3 -m venv "$venv"
-  "$venv/bin/pip" install --upgrade pip
-  # CPU wheel of torch (no CUDA download); set IGASA_TORCH_INDEX= (empty) to use the default index instead.
+# Ready means torch imports: a venv left half-made by a failed install is completed, not skipped.
+if ! "$venv/bin/python" -c "import torch, numpy, safetensors, yaml" >/dev/null 2>&1; then
+  if [ ! -x "$venv/bin/python" ]; then
+    echo "creating $venv"
+    python3 -m venv "$venv"
+  else
+    echo "completing $venv"
+  fi
+  "$venv/bin/pip" install --upgrade pip || echo "pip upgrade failed; going on with the venv's pip"
+  # CPU wheel of torch first (no CUDA download); where that index cannot be reached (offline mirrors serve
+  # PyPI only) the PyPI wheel is installed instead: it bundles CUDA libraries (~5.5 GB) but trains on the CPU.
+  # IGASA_TORCH_INDEX= (empty) skips the CPU index.
   index="${IGASA_TORCH_INDEX-https://download.pytorch.org/whl/cpu}"
-  if [ -n "$index" ]; then
-    "$venv/bin/pip" install --index-url "$index" "torch>=2.1"
+  if ! "$venv/bin/python" -c "import torch" >/dev/null 2>&1; then
+    if [ -z "$index" ] || ! "$venv/bin/pip" install --retries 1 --timeout 30 --index-url "$index" "torch>=2.1"; then
+      echo "torch from ${index:-<none>} not installed; installing the PyPI wheel"
+      "$venv/bin/pip" install "torch>=2.1"
+    fi
   fi
   "$venv/bin/pip" install -r "$here/requirements.txt"
 else

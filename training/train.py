@@ -209,7 +209,7 @@ def make_val(a, cfg, pool_refs):
     aug = {"rotation": a.rotation, "small_deg": a.small_deg, "scale": None, "jitter": 0.0}
     out = []
     for i, r in enumerate(refs):
-        s, t, T = r.load()
+        s, t, T = r.load(cfg["voxel_size"])
         out.append(D.make_sample(s, t, T, cfg, np.random.default_rng((a.seed, 99991, i)), aug, name=r.name,
                                  crop_points=a.crop_points))
     return out
@@ -368,7 +368,7 @@ def main(argv=None):
             t0 = time.time()
             ref = pool.next()
             try:
-                s, t, T = ref.load()
+                s, t, T = ref.load(cfg["voxel_size"])
                 smp = D.make_sample(s, t, T, cfg, data_rng, aug, name=ref.name, crop_points=a.crop_points)
             except Exception as e:  # a broken pair must not kill a long run
                 failures[0] += 1

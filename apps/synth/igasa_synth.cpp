@@ -86,29 +86,30 @@ int main(int argc, char** argv) {
                "(<out>/<pair_id>/{src.pcd, tgt.pcd, gt.txt, meta.json})"};
   std::string kind = "indoor", out, rotation, furniture = "auto", attribution, measure_dir;
   int pairs = 0, first = 0, frames = -1, beams = 0, threads = 0, width = 0;
-  double sweep_scale = 1.0, density = 1.0;
+  double sweep_scale = 1.0, density = 1.0, extent_min = 0.08, extent_max = 0.4;
   std::uint64_t seed = 0;
   double omin = -1, omax = -1, voxel = -1, fragment_voxel = -1;
   bool quiet = false;
-  app.add_option("--kind", kind, "scene family")->check(CLI::IsMember({"indoor", "outdoor"}));
+  app.add_option("--kind", kind, "scene family")->check(CLI::IsMember({"indoor", "outdoor", "object"}));
   app.add_option("--pairs", pairs, "number of pairs to write (>= 1)");
   app.add_option("--out", out, "output folder (created)");
   app.add_option("--seed", seed, "base seed; pair i depends only on (seed, i)");
   app.add_option("--first", first, "index of the first pair (to shard a pool over several runs)")->check(CLI::NonNegativeNumber);
-  app.add_option("--overlap-min", omin, "lowest accepted overlap, src@2v (default 0.1 indoor, 0.3 outdoor)")
+  app.add_option("--overlap-min", omin, "lowest accepted overlap, src@2v (default 0.1 indoor, 0.3 outdoor and object)")
       ->check(CLI::Range(0.0, 1.0));
   app.add_option("--overlap-max", omax,
-                 "highest accepted overlap (default 0.7 indoor, 1.0 outdoor; outdoor steers the scan spacing, 2-60 m)")
+                 "highest accepted overlap (default 0.7 indoor, 1.0 outdoor, 0.95 object; outdoor steers the scan "
+                 "spacing, 2-60 m, object the angle between the two viewpoints)")
       ->check(CLI::Range(0.0, 1.0));
   app.add_option("--rotation", rotation, "re-pose of src: any (uniform SO(3)), upright (yaw), none "
-                                         "(default any indoor, upright outdoor)")
+                                         "(default any indoor and object, upright outdoor)")
       ->check(CLI::IsMember({"any", "upright", "none"}));
   app.add_option("--furniture", furniture,
                  "Sweet Home 3D furniture folder (*.sh3f), 'auto' (" + FurnitureLibrary::default_dir() +
                      " when present) or 'none' (primitives only)");
-  app.add_option("--voxel", voxel, "voxel of the overlap measure / recommended voxel (m; 0.025 indoor, 0.3 outdoor)")
+  app.add_option("--voxel", voxel, "voxel of the overlap measure / recommended voxel (m; 0.025 indoor, 0.3 outdoor, 0.005 object)")
       ->check(CLI::PositiveNumber);
-  app.add_option("--fragment-voxel", fragment_voxel, "fusion voxel of the written clouds (m; 0 = raw; 0.015 indoor, 0 outdoor)")
+  app.add_option("--fragment-voxel", fragment_voxel, "fusion voxel of the written clouds (m; 0 = raw; 0.015 indoor, 0 outdoor, 0.002 object)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--frames", frames, "depth frames fused per indoor fragment (default 6)")->check(CLI::Range(1, 200));
   app.add_option("--sweep-scale", sweep_scale,
@@ -118,6 +119,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 4.0));
   app.add_option("--width", width, "indoor depth image width (px, 4:3 aspect; default 320)")->check(CLI::Range(16, 1280));
   app.add_option("--beams", beams, "LiDAR beams, 32 or 64 (default: drawn per pair)")->check(CLI::IsMember({0, 32, 64}));
+  app.add_option("--object-extent", extent_min, "object: smallest largest-extent of the scanned model (m; default 0.08)")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--object-extent-max", extent_max, "object: largest largest-extent (m; default 0.4)")
+      ->check(CLI::PositiveNumber);
   app.add_option("--threads", threads, "OpenMP threads (default: OpenMP's choice; output does not depend on it)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--attribution", attribution, "write a Markdown list of every furniture model used");
@@ -138,7 +143,9 @@ int main(int argc, char** argv) {
     return 2;
   }
   GeneratorConfig cfg;
-  cfg.kind = kind == "outdoor" ? Kind::Outdoor : Kind::Indoor;
+  cfg.kind = kind == "outdoor" ? Kind::Outdoor : kind == "object" ? Kind::Object : Kind::Indoor;
+  cfg.object_extent_min = extent_min;
+  cfg.object_extent_max = extent_max;
   cfg.seed = seed;
   cfg.overlap_min = omin;
   cfg.overlap_max = omax;

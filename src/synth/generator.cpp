@@ -162,6 +162,32 @@ bool sample_sweep(const Scene& s, Rng& rng, const GeneratorConfig& cfg, const Sw
   return false;
 }
 
+/// Views of one object: `frames` camera poses on an arc around it (a turntable or a hand-held scanner moving round),
+/// all looking at its centre. Distances put the object's bounding sphere inside the vertical field of view.
+Sweep object_sweep(Rng& rng, const Eigen::Vector3d& centre, double radius, const DepthCameraParams& cam, double azimuth,
+                   double elevation, double arc, int frames) {
+  Sweep out;
+  const double half_fov = std::atan2(cam.cy + 0.5, cam.fy);
+  const double dist = radius / std::sin(half_fov) * rng.uniform(1.05, 1.5);
+  for (int k = 0; k < frames; ++k) {
+    const double f = frames > 1 ? static_cast<double>(k) / (frames - 1) : 0.0;
+    const double az = azimuth + f * arc, el = elevation + rng.normal(0.0, 2.0) * kDeg;
+    const Eigen::Vector3d p = centre + dist * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    const Eigen::Vector3d d = centre + radius * 0.1 * rng.unit_vector() - p;
+    const Eigen::Isometry3d T = body_pose(p, std::atan2(d.y(), d.x()), std::atan2(-d.z(), std::hypot(d.x(), d.y())),
+                                          rng.normal(0.0, 1.0) * kDeg);
+    out.truth.push_back(T);
+    // A scanner registers its own views far better than a hand-held RGB-D sweep: a small per-view error only.
+    out.est.push_back(k == 0 ? T : T * jitter(rng, 0.0, 0.002 * radius, 0.0, 0.1 * kDeg));
+  }
+  out.frame = body_pose(out.truth[0].translation(), std::atan2(centre.y() - out.truth[0].translation().y(),
+                                                              centre.x() - out.truth[0].translation().x()),
+                        0.0, 0.0);
+  out.yaw = azimuth;
+  out.sweep_deg = std::fabs(arc) / kDeg;
+  return out;
+}
+
 /// Low-resolution exact depth of a few frames of a sweep, for overlap prediction.
 struct Preview {
   DepthCameraParams cam;
@@ -276,7 +302,10 @@ nlohmann::ordered_json scene_json(const Scene& s) {
   j["type"] = s.type;
   j["mode"] = s.mode;
   j["size_m"] = {s.size.x(), s.size.y(), s.size.z()};
-  if (s.kind == "indoor") {
+  if (s.kind == "object") {
+    j["object_class"] = s.type;
+    j["extent_m"] = s.size.maxCoeff();
+  } else if (s.kind == "indoor") {
     j["ceiling"] = s.ceiling;
     j["doors"] = s.doors;
     j["windows"] = s.windows;
@@ -370,7 +399,14 @@ nlohmann::ordered_json meta_head(const Pair& pair, const GeneratorConfig& cfg, d
 
 }  // namespace
 
-const char* to_string(Kind k) { return k == Kind::Indoor ? "indoor" : "outdoor"; }
+const char* to_string(Kind k) {
+  switch (k) {
+    case Kind::Indoor: return "indoor";
+    case Kind::Outdoor: return "outdoor";
+    case Kind::Object: return "object";
+  }
+  return "indoor";
+}
 
 const char* to_string(RotationMode r) {
   switch (r) {
@@ -383,12 +419,14 @@ const char* to_string(RotationMode r) {
 
 GeneratorConfig resolved(const GeneratorConfig& in) {
   GeneratorConfig c = in;
-  const bool indoor = c.kind == Kind::Indoor;
+  const bool indoor = c.kind == Kind::Indoor, object = c.kind == Kind::Object;
   if (c.overlap_min < 0.0) c.overlap_min = indoor ? 0.1 : 0.3;
-  if (c.overlap_max < 0.0) c.overlap_max = indoor ? 0.7 : 1.0;
-  if (!(c.voxel > 0.0)) c.voxel = indoor ? 0.025 : 0.3;
-  if (c.fragment_voxel < 0.0) c.fragment_voxel = indoor ? 0.015 : 0.0;
-  if (c.repose_translation < 0.0) c.repose_translation = indoor ? 1.0 : 3.0;
+  if (c.overlap_max < 0.0) c.overlap_max = indoor ? 0.7 : object ? 0.95 : 1.0;
+  if (!(c.voxel > 0.0)) c.voxel = indoor ? 0.025 : object ? 0.005 : 0.3;
+  if (c.fragment_voxel < 0.0) c.fragment_voxel = indoor ? 0.015 : object ? 0.002 : 0.0;
+  if (c.repose_translation < 0.0) c.repose_translation = indoor ? 1.0 : object ? 0.3 : 3.0;
+  if (!(c.object_extent_min > 0.0)) c.object_extent_min = 0.08;
+  if (!(c.object_extent_max >= c.object_extent_min)) c.object_extent_max = std::max(0.4, c.object_extent_min);
   c.frames = std::max(1, c.frames);
   if (!(c.sweep_scale > 0.0)) c.sweep_scale = 1.0;
   c.max_attempts = std::max(1, c.max_attempts);
@@ -422,7 +460,14 @@ OverlapStats measure_overlap(const Cloud& src_in_tgt, const Cloud& tgt, double v
 Generator::Generator(const GeneratorConfig& config, std::shared_ptr<const FurnitureLibrary> library)
     : cfg_(resolved(config)), lib_(std::move(library)) {}
 
-Pair Generator::generate(int index) const { return cfg_.kind == Kind::Indoor ? indoor(index) : outdoor(index); }
+Pair Generator::generate(int index) const {
+  switch (cfg_.kind) {
+    case Kind::Indoor: return indoor(index);
+    case Kind::Outdoor: return outdoor(index);
+    case Kind::Object: return object(index);
+  }
+  return indoor(index);
+}
 
 Pair Generator::indoor(int index) const {
   const std::uint64_t pair_seed = derive_seed(cfg_.seed, static_cast<std::uint64_t>(index));
@@ -612,6 +657,111 @@ Pair Generator::outdoor(int index) const {
                     {"scan_distance_m", best_d}};
   attribution_json(meta, lib_.get(), pair.furniture);
   finish(pair, cfg_, pose_rng, best_T, meta);
+  return pair;
+}
+
+Pair Generator::object(int index) const {
+  const std::uint64_t pair_seed = derive_seed(cfg_.seed, static_cast<std::uint64_t>(index));
+  Rng rng(pair_seed);
+  Rng pose_rng = rng.fork(7);
+  Pair pair;
+  pair.index = index;
+  pair.id = pair_id(index);
+  // Everything one object gives; a model that shows (almost) nothing to the scanner (glass, a wire) is replaced.
+  struct Take {
+    std::shared_ptr<Scene> scene;
+    GeneratorConfig cam_cfg;
+    Cloud src, tgt;
+    OverlapStats ov;
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    Sweep s, t;
+    double miss = 1e9, sep = 0.0, el_s = 0.0, el_t = 0.0;
+    int frames_s = 1, frames_t = 1, attempts = 0;
+    bool in_range = false;
+  } take;
+  constexpr std::size_t kMinPoints = 200;
+  for (int scene_try = 0; scene_try < 4; ++scene_try) {
+    Take k;
+    Rng srng = rng.fork(1 + 10 * static_cast<std::uint64_t>(scene_try));
+    k.scene = std::make_shared<Scene>(build_object_scene(srng, lib_.get(), cfg_.object_extent_min, cfg_.object_extent_max));
+    const Eigen::AlignedBox3f box = k.scene->world.bounds();
+    const Eigen::Vector3d centre = box.center().cast<double>();
+    const double radius = std::max(1e-3, 0.5 * static_cast<double>(box.sizes().norm()));
+    // The room camera, brought to object scale: a close-range scanner (near limit under the object's size, noise
+    // and surface relief a fraction of it) with the same field of view, dropouts and holes.
+    k.cam_cfg = cfg_;
+    DepthCameraParams& cam = k.cam_cfg.camera;
+    cam.min_range = 0.2 * radius;
+    cam.max_range = 8.0 * radius;
+    cam.noise_scale *= 0.5;
+    cam.surface_bump = 0.004 * radius;
+    cam.distortion_min *= 0.2;
+    cam.distortion_max *= 0.2;
+    k.cam_cfg.post_fusion_noise = cfg_.post_fusion_noise * radius;
+    k.frames_t = srng.uniform_int(1, 4);
+    k.frames_s = srng.uniform_int(1, 4);
+    const double arc_t = (k.frames_t - 1) * srng.uniform(10.0, 30.0) * kDeg;
+    const double arc_s = (k.frames_s - 1) * srng.uniform(10.0, 30.0) * kDeg;
+    k.el_t = srng.uniform(-10.0, 60.0) * kDeg;
+    const double az_t = srng.uniform(-kPi, kPi);
+    k.t = object_sweep(srng, centre, radius, cam, az_t, k.el_t, arc_t, k.frames_t);
+    k.tgt = render_fragment(*k.scene, k.cam_cfg, k.t, hash_key(pair_seed, 1, static_cast<std::uint64_t>(scene_try)));
+    // Azimuth separation steered like the outdoor spacing: wider when the overlap is too high, narrower when too low.
+    double lo = 0.0, hi = kPi;
+    double sep = srng.uniform(15.0, 90.0) * kDeg;
+    k.el_s = std::clamp(k.el_t + srng.normal(0.0, 20.0) * kDeg, -20.0 * kDeg, 70.0 * kDeg);
+    const double side = srng.chance(0.5) ? 1.0 : -1.0;
+    for (int a = 0; a < cfg_.max_attempts && k.tgt.size() >= kMinPoints; ++a) {
+      Rng vrng = srng.fork(100 + static_cast<std::uint64_t>(a));
+      const Sweep ss = object_sweep(vrng, centre, radius, cam, az_t + side * sep, k.el_s, arc_s, k.frames_s);
+      Cloud src = render_fragment(*k.scene, k.cam_cfg, ss,
+                                  hash_key(pair_seed, 2 + static_cast<std::uint64_t>(a), static_cast<std::uint64_t>(scene_try)));
+      ++k.attempts;
+      const Eigen::Isometry3d T = k.t.frame.inverse() * ss.frame;
+      const OverlapStats ov = measure_overlap(transform(src, T), k.tgt, cfg_.voxel);
+      const double miss = ov.src2 < cfg_.overlap_min ? cfg_.overlap_min - ov.src2
+                          : ov.src2 > cfg_.overlap_max ? ov.src2 - cfg_.overlap_max
+                                                       : 0.0;
+      if (src.size() >= kMinPoints && miss < k.miss) {
+        k.miss = miss;
+        k.src = std::move(src);
+        k.ov = ov;
+        k.T = T;
+        k.s = ss;
+        k.sep = sep;
+        k.in_range = miss == 0.0;
+        if (k.in_range) break;
+      }
+      if (ov.src2 > cfg_.overlap_max) lo = sep;
+      else hi = sep;
+      sep = 0.5 * (lo + hi);
+    }
+    const bool usable = !k.src.empty() && k.tgt.size() >= kMinPoints;
+    const bool better = usable && (take.src.empty() || k.miss < take.miss);
+    if (better) take = std::move(k);
+    if (usable && take.in_range) break;
+  }
+  if (take.src.empty()) return pair;  // four models in a row showed the scanner nothing: reported as empty
+  pair.src = std::move(take.src);
+  pair.tgt = std::move(take.tgt);
+  pair.overlap = take.ov;
+  pair.in_range = take.in_range;
+  pair.furniture = take.scene->models;
+  const DepthCameraParams& cam = take.cam_cfg.camera;
+  nlohmann::ordered_json meta = meta_head(pair, cfg_, -1.0, take.attempts);
+  meta.erase("overlap_target");  // the overlap is steered into the range, not towards a drawn value
+  meta["scene"] = scene_json(*take.scene);
+  meta["sensor"] = {{"model", "close-range depth scanner (the Kinect-like camera at object scale)"},
+                    {"width", cam.width},
+                    {"height", cam.height},
+                    {"range_m", {cam.min_range, cam.max_range}},
+                    {"noise_scale", cam.noise_scale},
+                    {"views_per_fragment", {{"src", take.frames_s}, {"tgt", take.frames_t}}},
+                    {"azimuth_separation_deg", take.sep / kDeg},
+                    {"elevation_deg", {{"src", take.el_s / kDeg}, {"tgt", take.el_t / kDeg}}}};
+  meta["fragments"] = {{"src", {{"sweep_deg", take.s.sweep_deg}}}, {"tgt", {{"sweep_deg", take.t.sweep_deg}}}};
+  attribution_json(meta, lib_.get(), pair.furniture);
+  finish(pair, cfg_, pose_rng, take.T, meta);
   return pair;
 }
 

@@ -730,4 +730,64 @@ Scene build_indoor_scene(Rng& rng, const FurnitureLibrary* lib, const IndoorOpti
   return scene;
 }
 
+Scene build_object_scene(Rng& rng, const FurnitureLibrary* lib, double extent_min, double extent_max) {
+  Scene scene;
+  scene.kind = "object";
+  scene.surface_key = rng.next();
+  // Classes with a shape of their own (curved, articulated, hollow): what people scan as single objects.
+  // Flat-fronted units (cabinets, kitchen runs, wall items) are mostly one plane from any side and are left out.
+  static const C kClasses[] = {C::Chair, C::Sofa, C::Table, C::Plant, C::Clutter, C::FloorClutter, C::Toilet,
+                               C::Washbasin, C::FloorLamp, C::Appliance, C::Large, C::Car, C::StreetFurniture,
+                               C::Bush, C::Bed, C::Bath, C::Nightstand, C::Desk, C::CeilingLamp};
+  static const std::vector<double> kWeights = {3.0, 1.5, 1.5, 2.0, 3.0, 1.5, 1.5, 1.0, 1.0, 0.7, 1.0, 1.5, 1.5,
+                                               0.7, 0.5, 0.5, 0.5, 0.5, 0.7};
+  // Largest extent drawn log-uniformly: object sizes span a decade, as between a mug and a chair.
+  const double target = extent_min * std::pow(extent_max / extent_min, rng.uniform());
+  const float yaw = static_cast<float>(rng.uniform(-kPi, kPi));
+  std::shared_ptr<const FurnitureModel> model;
+  int item = -1;
+  C cls = C::Chair;
+  for (int attempt = 0; attempt < 12 && !model; ++attempt) {
+    cls = kClasses[rng.pick_weighted(kWeights)];
+    if (!lib) break;
+    const std::vector<int>& of = lib->of_class(cls);
+    if (of.empty()) continue;
+    item = of[static_cast<std::size_t>(rng.uniform_int(0, static_cast<int>(of.size()) - 1))];
+    model = lib->model(item);
+    if (model && (!model->bvh || model->bounds.isEmpty())) model.reset();
+  }
+  if (model) {
+    const float extent = model->bounds.sizes().maxCoeff();
+    const float scale = extent > 0.f ? static_cast<float>(target) / extent : 1.f;
+    scene.world.add(model->bvh, detail::rot_z(yaw), Eigen::Vector3f::Zero(), scale);
+    scene.models.push_back(item);
+    scene.mode = "mesh";
+    scene.type = to_string(cls);
+  } else {
+    // No catalogue (or nothing loadable): a primitive stand-in of the class, scaled the same way.
+    Prop p;
+    p.cls = cls;
+    primitive_size(cls, rng, p);
+    TriMesh m;
+    Rng local(hash_key(scene.surface_key, 1));
+    primitive_mesh(p, local, m);
+    const float extent = std::max({p.w, p.d, p.h + p.elevation, 1e-3f});
+    Eigen::Affine3f T = detail::place(Eigen::Vector3f::Zero(), yaw);
+    T.linear() *= static_cast<float>(target) / extent;
+    TriMesh placed;
+    placed.append(m, T);
+    scene.world.add(std::make_shared<TriangleBvh>(placed));
+    scene.primitives = 1;
+    scene.mode = "primitives";
+    scene.type = to_string(cls);
+  }
+  scene.world.build();
+  scene.furniture = 1;
+  scene.interior = scene.world.bounds();
+  scene.obstacles.push_back(scene.interior);
+  scene.size = scene.interior.sizes().cast<double>();
+  detail::finish_models(scene);
+  return scene;
+}
+
 }  // namespace igasa::synth

@@ -440,3 +440,73 @@ TEST(Furniture, IndoorPairWithMeshesCarriesAttribution) {
   EXPECT_LT(median_p2plane(p.src, p.tgt, p.T_tgt_src, 0.05, &n), GOOD_INDOOR);
   EXPECT_GT(n, 300u);
 }
+
+TEST(Generator, ObjectPairIsObjectSizedWithExactGtAndSteeredOverlap) {
+  // Primitives only (no catalogue needed): one object scaled to 8-40 cm, two partial scans from steered viewpoints.
+  GeneratorConfig c;
+  c.kind = Kind::Object;
+  c.seed = 31;
+  c.camera = DepthCameraParams::kinect(160, 120);
+  int in_range = 0;
+  for (int i = 0; i < 3; ++i) {
+    const Pair p = Generator(c, nullptr).generate(i);
+    ASSERT_GT(p.src.size(), 200u) << i;
+    ASSERT_GT(p.tgt.size(), 200u) << i;
+    const auto m = nlohmann::json::parse(p.meta_json);
+    EXPECT_EQ(m["kind"], "object");
+    EXPECT_DOUBLE_EQ(m["voxel"].get<double>(), 0.005);
+    const double extent = m["scene"]["extent_m"].get<double>();
+    EXPECT_GE(extent, 0.08 - 1e-6) << i;
+    EXPECT_LE(extent, 0.4 + 1e-6) << i;
+    // Every point lies on the object, so the fragment is no larger than the object's diagonal.
+    Eigen::AlignedBox3f box;
+    for (const auto& q : p.tgt) box.extend(q);
+    EXPECT_LT(box.sizes().norm(), 1.9 * extent) << i;
+    if (p.in_range) {
+      ++in_range;
+      EXPECT_GE(p.overlap.src2, 0.3) << i;
+      EXPECT_LE(p.overlap.src2, 0.95) << i;
+    }
+    // Exact gt: sub-millimetre residuals (noise and surface relief scale with the object); a 2 deg / 5 mm error
+    // is several times worse.
+    std::size_t n = 0;
+    const double good = median_p2plane(p.src, p.tgt, p.T_tgt_src, 0.01, &n);
+    EXPECT_GT(n, 100u) << i;
+    EXPECT_LT(good, 0.001) << i;
+    EXPECT_GT(median_p2plane(p.src, p.tgt, perturbed(p.T_tgt_src, 2.0, 0.005), 0.01), 2.0 * good) << i;
+  }
+  EXPECT_GE(in_range, 2);
+  // Narrow range: the viewpoint angle is steered, not left where it was drawn.
+  c.overlap_min = 0.3;
+  c.overlap_max = 0.45;
+  c.max_attempts = 10;
+  int narrow = 0;
+  for (int i = 0; i < 3; ++i) {
+    const Pair p = Generator(c, nullptr).generate(i);
+    if (!p.in_range) continue;
+    ++narrow;
+    EXPECT_GE(p.overlap.src2, 0.3) << i;
+    EXPECT_LE(p.overlap.src2, 0.45) << i;
+  }
+  EXPECT_GE(narrow, 2);
+}
+
+TEST(Furniture, ObjectPairFromACatalogueModel) {
+  auto lib = furniture_or_skip();
+  if (!lib) GTEST_SKIP() << "no furniture library (package sweethome3d-furniture or libzip missing)";
+  GeneratorConfig c;
+  c.kind = Kind::Object;
+  c.seed = 5;
+  c.camera = DepthCameraParams::kinect(160, 120);
+  const Generator g(c, lib);
+  const Pair p = g.generate(0);
+  ASSERT_EQ(p.furniture.size(), 1u);
+  EXPECT_NE(p.meta_json.find("\"mode\": \"mesh\""), std::string::npos);
+  EXPECT_NE(p.meta_json.find(lib->items()[static_cast<std::size_t>(p.furniture[0])].id), std::string::npos);
+  std::size_t n = 0;
+  EXPECT_LT(median_p2plane(p.src, p.tgt, p.T_tgt_src, 0.01, &n), 0.001);
+  EXPECT_GT(n, 100u);
+  const Pair again = g.generate(0);
+  EXPECT_TRUE(same_cloud(p.src, again.src));
+  EXPECT_TRUE(same_cloud(p.tgt, again.tgt));
+}

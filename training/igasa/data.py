@@ -252,12 +252,32 @@ class PairRef:
     tgt: str
     T: Optional[np.ndarray]     # src -> tgt; None: read from gt_path
     gt_path: str = ""
+    object_voxel: float = 0.0   # > 0: an object pair (meta.json kind "object") made for this pipeline voxel (m)
 
-    def load(self):
+    def load(self, model_voxel: Optional[float] = None):
+        """(src, tgt, T). With @p model_voxel (the network's level-0 voxel, m), an object pair is scaled by
+        model_voxel / object_voxel, as the C++ runtime scales object clouds (config/object.yaml) before the network."""
         src = read_points(self.src)
         tgt = read_points(self.tgt)
         T = self.T if self.T is not None else read_matrix(self.gt_path)
+        if model_voxel and self.object_voxel > 0:
+            k = float(model_voxel) / self.object_voxel
+            src, tgt, T = src * k, tgt * k, T.copy()
+            T[:3, 3] *= k
         return src, tgt, T
+
+
+def object_voxel_of(pair_dir: str) -> float:
+    """The recommended voxel of an object pair (meta.json "kind": "object"), 0 for any other pair or no meta."""
+    try:
+        with open(os.path.join(pair_dir, "meta.json"), "r", encoding="utf-8") as f:
+            m = json.load(f)
+    except (OSError, ValueError):
+        return 0.0
+    if not isinstance(m, dict) or m.get("kind") != "object":
+        return 0.0
+    v = m.get("voxel")
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 else 0.0
 
 
 def list_pair_dirs(root: str) -> List[PairRef]:
@@ -267,7 +287,7 @@ def list_pair_dirs(root: str) -> List[PairRef]:
         d = os.path.dirname(gt)
         s, t = os.path.join(d, "src.pcd"), os.path.join(d, "tgt.pcd")
         if os.path.isfile(s) and os.path.isfile(t):
-            out.append(PairRef(os.path.relpath(d, root), s, t, None, gt))
+            out.append(PairRef(os.path.relpath(d, root), s, t, None, gt, object_voxel_of(d)))
     return out
 
 

@@ -135,3 +135,34 @@ def test_meta_overlap_forms(tmp_path):
     (tmp_path / "meta.json").write_text("{not json")
     assert D.read_meta_overlap(str(tmp_path)) is None
     assert D.read_meta_overlap(str(tmp_path / "missing")) is None
+
+
+def test_object_pairs_are_scaled_to_the_model_voxel_on_load(tmp_path):
+    """An object pair (meta kind "object", voxel 0.005) loads at model scale: clouds and gt translation times
+    model_voxel / 0.005, rotation unchanged; other pairs and a load without model voxel are untouched."""
+    import json
+    rng = np.random.default_rng(3)
+    R = D.uniform_so3(rng)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, [0.01, -0.02, 0.03]
+    src = rng.uniform(-0.1, 0.1, (50, 3)).astype(np.float32)
+    for name, kind in (("obj", "object"), ("room", "indoor")):
+        d = tmp_path / name / "000000"
+        d.mkdir(parents=True)
+        D.write_pcd(str(d / "src.pcd"), src)
+        D.write_pcd(str(d / "tgt.pcd"), D.transform(T, src).astype(np.float32))
+        np.savetxt(str(d / "gt.txt"), T)
+        (d / "meta.json").write_text(json.dumps({"kind": kind, "voxel": 0.005}))
+    (obj,) = D.list_pair_dirs(str(tmp_path / "obj"))
+    (room,) = D.list_pair_dirs(str(tmp_path / "room"))
+    assert obj.object_voxel == 0.005 and room.object_voxel == 0.0
+    s, t, Ts = obj.load(0.05)
+    np.testing.assert_allclose(s, 10.0 * src, rtol=1e-5)
+    np.testing.assert_allclose(Ts[:3, :3], R, atol=1e-9)
+    np.testing.assert_allclose(Ts[:3, 3], 10.0 * T[:3, 3], atol=1e-9)
+    np.testing.assert_allclose(D.transform(Ts, s), t, atol=1e-4)   # still the pair's gt at the new scale
+    s0, _, T0 = obj.load()
+    np.testing.assert_allclose(s0, src) and np.testing.assert_allclose(T0, T)
+    s1, _, T1 = room.load(0.05)
+    np.testing.assert_allclose(s1, src)
+    np.testing.assert_allclose(T1, T, atol=1e-12)

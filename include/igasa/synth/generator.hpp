@@ -4,6 +4,8 @@
 ///
 /// A pair is two fragments of one scene: indoor, two fused depth-camera sweeps of a room whose overlap is steered into
 /// [overlap_min, overlap_max]; outdoor, two LiDAR sweeps 2-10 m apart along a street. Each fragment is expressed in
+/// object, two partial range scans (a few fused views each) of one catalogue model scaled to object size, from
+/// viewpoints around it. Each fragment is expressed in
 /// its own gravity-aligned sensor frame (x forward, z up, origin at the first sensor pose); src is then re-posed by a
 /// seeded random rigid transform and gt maps the re-posed src into the tgt frame: p_tgt = R p_src + t.
 ///
@@ -26,7 +28,7 @@
 namespace igasa::synth {
 
 /// @brief Scene family.
-enum class Kind { Indoor, Outdoor };
+enum class Kind { Indoor, Outdoor, Object };
 
 /// @brief How src is re-posed before it is written.
 enum class RotationMode {
@@ -35,21 +37,23 @@ enum class RotationMode {
   None,     ///< keep the sensor frames (gt is the true relative pose)
 };
 
-/// @brief Lower-case names ("indoor", "any", ...).
+/// @brief Lower-case names ("indoor", "outdoor", "object").
 const char* to_string(Kind k);
 /// @brief Lower-case name of a rotation mode.
 const char* to_string(RotationMode r);
 
 /// @brief Everything that shapes the generated pairs. Negative values mean "the default for this kind".
 struct GeneratorConfig {
-  Kind kind = Kind::Indoor;                ///< indoor rooms or outdoor streets
+  Kind kind = Kind::Indoor;                ///< indoor rooms, outdoor streets or single objects
   std::uint64_t seed = 0;                  ///< base seed; pair i uses derive_seed(seed, i)
-  double overlap_min = -1.0;               ///< lowest accepted overlap (src@2v); default 0.1 indoor, 0.3 outdoor
-  double overlap_max = -1.0;               ///< highest accepted overlap; default 0.7 indoor, 1.0 outdoor
+  double overlap_min = -1.0;               ///< lowest accepted overlap (src@2v); default 0.1 indoor, 0.3 outdoor/object
+  double overlap_max = -1.0;               ///< highest accepted overlap; default 0.7 indoor, 1.0 outdoor, 0.95 object
   RotationMode rotation = RotationMode::Any;  ///< re-pose of src
-  double voxel = -1.0;                     ///< voxel of the overlap measure and the recommended voxel (m); 0.025 / 0.3
-  double fragment_voxel = -1.0;            ///< fusion voxel of a fragment (m), 0 = raw points; 0.015 indoor, 0 outdoor
-  double repose_translation = -1.0;        ///< half range of the random src offset per axis (m); 1 indoor, 3 outdoor
+  double voxel = -1.0;                     ///< voxel of the overlap measure and the recommended voxel (m); 0.025 / 0.3 / 0.005
+  double fragment_voxel = -1.0;            ///< fusion voxel of a fragment (m), 0 = raw points; 0.015 / 0 / 0.002
+  double repose_translation = -1.0;        ///< half range of the random src offset per axis (m); 1 / 3 / 0.3
+  double object_extent_min = 0.08;         ///< object: smallest largest-extent of the scanned model (m)
+  double object_extent_max = 0.4;          ///< object: largest largest-extent of the scanned model (m)
   int frames = 6;                          ///< depth frames fused per indoor fragment
   double sweep_scale = 1.0;                ///< multiplies an indoor sweep's path (0.2-0.8 m) and turn (10-45 deg)
   DepthCameraParams camera = DepthCameraParams::kinect(320, 240);  ///< indoor sensor
@@ -106,6 +110,7 @@ class Generator {
  private:
   Pair indoor(int index) const;
   Pair outdoor(int index) const;
+  Pair object(int index) const;
   GeneratorConfig cfg_;
   std::shared_ptr<const FurnitureLibrary> lib_;
 };

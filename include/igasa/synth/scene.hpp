@@ -42,9 +42,9 @@ struct Terrain {
 /// @brief A generated scene and what it contains.
 struct Scene {
   World world;                         ///< the ray-castable geometry
-  std::string kind;                    ///< "indoor" or "outdoor"
-  std::string type;                    ///< room type, or "street"
-  std::string mode;                    ///< "furniture", "sparse", "boxes" or "primitives"
+  std::string kind;                    ///< "indoor", "outdoor" or "object"
+  std::string type;                    ///< room type, "street", or the object's class
+  std::string mode;                    ///< "furniture", "sparse", "boxes", "mesh" or "primitives"
   Eigen::Vector3d size = Eigen::Vector3d::Zero();  ///< room size, or street extent (m)
   bool ceiling = false;                ///< the room has a ceiling
   int doors = 0;                       ///< door openings
@@ -72,6 +72,11 @@ struct IndoorOptions {
 
 /// @brief Builds a furnished room from @p rng; uses catalogue meshes from @p lib when not null, else primitives.
 Scene build_indoor_scene(Rng& rng, const FurnitureLibrary* lib, const IndoorOptions& opt = {});
+
+/// @brief Builds a single-object scene: one catalogue model (a primitive stand-in when @p lib is null) with its
+///        base at z = 0, centred on the origin, turned by a random yaw and scaled so that its largest extent is drawn
+///        log-uniformly in [@p extent_min, @p extent_max] (m).
+Scene build_object_scene(Rng& rng, const FurnitureLibrary* lib, double extent_min, double extent_max);
 
 /// @brief Builds a street scene (terrain, road, buildings, vegetation, cars, poles) of about 240 m x 140 m.
 Scene build_outdoor_scene(Rng& rng, const FurnitureLibrary* lib);
