@@ -660,6 +660,43 @@ Pair Generator::outdoor(int index) const {
   return pair;
 }
 
+/// How much an object looks like itself turned about the vertical axis through its centre: the largest fraction, over
+/// turns of 60, 90, 120 and 180 deg, of its surface samples (exact renders from 8 directions) that land within 4 % of
+/// its size of a sample. Near 1 for lamps, bottles, round basins, square tables: a rigid ambiguity no method can
+/// resolve, so such models are not used as objects.
+double turn_symmetry(const World& w, const Eigen::Vector3d& centre, double radius) {
+  DepthCameraParams cam = DepthCameraParams::kinect(80, 60);
+  cam.min_range = 0.2 * radius;
+  cam.max_range = 8.0 * radius;
+  const double dist = radius / std::sin(std::atan2(cam.cy + 0.5, cam.fy)) * 1.1;
+  Cloud all;
+  for (int v = 0; v < 8; ++v) {
+    const double az = v * kPi / 4.0, el = (v % 2 ? 35.0 : 10.0) * kDeg;
+    const Eigen::Vector3d p = centre + dist * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    const Eigen::Vector3d d = centre - p;
+    const Eigen::Isometry3d T = optical(body_pose(p, std::atan2(d.y(), d.x()), std::atan2(-d.z(), std::hypot(d.x(), d.y())), 0.0));
+    const Cloud c = backproject(render_depth(w, cam, T, 0, false), cam, T);
+    all.insert(all.end(), c.begin(), c.end());
+  }
+  const double tol = 0.04 * 2.0 * radius;
+  const Cloud pts = detail::voxel_centroids(all, 0.5 * tol);
+  if (pts.size() < 20) return 1.0;  // nothing to see: as useless as a symmetric one
+  const KdTree tree(pts);
+  double worst = 0.0;
+  for (double deg : {60.0, 90.0, 120.0, 180.0}) {
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(deg * kDeg, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    std::size_t near = 0;
+    for (const auto& q : pts) {
+      const Eigen::Vector3d r = centre + R * (q.cast<double>() - centre);
+      float d2 = 0.f;
+      tree.nearest(r.cast<float>(), &d2);
+      if (d2 <= tol * tol) ++near;
+    }
+    worst = std::max(worst, static_cast<double>(near) / static_cast<double>(pts.size()));
+  }
+  return worst;
+}
+
 Pair Generator::object(int index) const {
   const std::uint64_t pair_seed = derive_seed(cfg_.seed, static_cast<std::uint64_t>(index));
   Rng rng(pair_seed);
@@ -675,18 +712,22 @@ Pair Generator::object(int index) const {
     OverlapStats ov;
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     Sweep s, t;
-    double miss = 1e9, sep = 0.0, el_s = 0.0, el_t = 0.0;
+    double miss = 1e9, sep = 0.0, el_s = 0.0, el_t = 0.0, symmetry = 0.0;
     int frames_s = 1, frames_t = 1, attempts = 0;
     bool in_range = false;
   } take;
   constexpr std::size_t kMinPoints = 200;
-  for (int scene_try = 0; scene_try < 4; ++scene_try) {
+  constexpr double kMaxSymmetry = 0.6;
+  constexpr int kSceneTries = 16;  // about half the catalogue models look alike turned by 180 deg
+  for (int scene_try = 0; scene_try < kSceneTries; ++scene_try) {
     Take k;
     Rng srng = rng.fork(1 + 10 * static_cast<std::uint64_t>(scene_try));
     k.scene = std::make_shared<Scene>(build_object_scene(srng, lib_.get(), cfg_.object_extent_min, cfg_.object_extent_max));
     const Eigen::AlignedBox3f box = k.scene->world.bounds();
     const Eigen::Vector3d centre = box.center().cast<double>();
     const double radius = std::max(1e-3, 0.5 * static_cast<double>(box.sizes().norm()));
+    k.symmetry = turn_symmetry(k.scene->world, centre, radius);
+    if (k.symmetry > kMaxSymmetry && scene_try + 1 < kSceneTries) continue;
     // The room camera, brought to object scale: a close-range scanner (near limit under the object's size, noise
     // and surface relief a fraction of it) with the same field of view, dropouts and holes.
     k.cam_cfg = cfg_;
@@ -737,11 +778,12 @@ Pair Generator::object(int index) const {
       sep = 0.5 * (lo + hi);
     }
     const bool usable = !k.src.empty() && k.tgt.size() >= kMinPoints;
-    const bool better = usable && (take.src.empty() || k.miss < take.miss);
+    const bool better = usable && (take.src.empty() || (k.symmetry <= kMaxSymmetry && take.symmetry > kMaxSymmetry) ||
+                                   ((k.symmetry <= kMaxSymmetry) == (take.symmetry <= kMaxSymmetry) && k.miss < take.miss));
     if (better) take = std::move(k);
-    if (usable && take.in_range) break;
+    if (usable && take.in_range && take.symmetry <= kMaxSymmetry) break;
   }
-  if (take.src.empty()) return pair;  // four models in a row showed the scanner nothing: reported as empty
+  if (take.src.empty()) return pair;  // sixteen models in a row showed the scanner nothing: reported as empty
   pair.src = std::move(take.src);
   pair.tgt = std::move(take.tgt);
   pair.overlap = take.ov;
@@ -751,6 +793,7 @@ Pair Generator::object(int index) const {
   nlohmann::ordered_json meta = meta_head(pair, cfg_, -1.0, take.attempts);
   meta.erase("overlap_target");  // the overlap is steered into the range, not towards a drawn value
   meta["scene"] = scene_json(*take.scene);
+  meta["scene"]["turn_symmetry"] = take.symmetry;
   meta["sensor"] = {{"model", "close-range depth scanner (the Kinect-like camera at object scale)"},
                     {"width", cam.width},
                     {"height", cam.height},

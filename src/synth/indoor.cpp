@@ -739,7 +739,9 @@ Scene build_object_scene(Rng& rng, const FurnitureLibrary* lib, double extent_mi
   static const C kClasses[] = {C::Chair, C::Sofa, C::Table, C::Plant, C::Clutter, C::FloorClutter, C::Toilet,
                                C::Washbasin, C::FloorLamp, C::Appliance, C::Large, C::Car, C::StreetFurniture,
                                C::Bush, C::Bed, C::Bath, C::Nightstand, C::Desk, C::CeilingLamp};
-  static const std::vector<double> kWeights = {3.0, 1.5, 1.5, 2.0, 3.0, 1.5, 1.5, 1.0, 1.0, 0.7, 1.0, 1.5, 1.5,
+  // Weights as drawn; the generator's symmetry filter then rejects about half the draws (most tables, boxes, lamps
+  // and bottles), so classes that always pass (toilets) are drawn less to keep the mix varied.
+  static const std::vector<double> kWeights = {3.0, 2.0, 1.5, 2.0, 3.0, 1.5, 0.4, 0.7, 1.0, 0.7, 1.5, 2.0, 1.5,
                                                0.7, 0.5, 0.5, 0.5, 0.5, 0.7};
   // Largest extent drawn log-uniformly: object sizes span a decade, as between a mug and a chair.
   const double target = extent_min * std::pow(extent_max / extent_min, rng.uniform());

@@ -503,6 +503,11 @@ TEST(Furniture, ObjectPairFromACatalogueModel) {
   ASSERT_EQ(p.furniture.size(), 1u);
   EXPECT_NE(p.meta_json.find("\"mode\": \"mesh\""), std::string::npos);
   EXPECT_NE(p.meta_json.find(lib->items()[static_cast<std::size_t>(p.furniture[0])].id), std::string::npos);
+  // Turn-symmetric models (a rigid ambiguity) are replaced while the catalogue offers others.
+  for (int i = 0; i < 4; ++i) {
+    const auto m = nlohmann::json::parse(g.generate(i).meta_json);
+    EXPECT_LE(m["scene"]["turn_symmetry"].get<double>(), 0.6) << i;
+  }
   std::size_t n = 0;
   EXPECT_LT(median_p2plane(p.src, p.tgt, p.T_tgt_src, 0.01, &n), 0.001);
   EXPECT_GT(n, 100u);
