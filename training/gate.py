@@ -40,7 +40,8 @@ the decision to training/LOG.md; the decision is in the report and JSON in every
 
 Outputs: Markdown (stdout and --report, default training/gate_report.md) and JSON (--json-out, default
 training/gate_report.json, with every run). Results are cached in training/data_cache/gate_<kind>/results.json
-keyed by the sha256 of the CLI binary, of the weights and of the kind's config file, pair, pose, voxel and threads
+keyed by the sha256 of the CLI binary, of the weights and of the kind's config file, pair (and the sha256 of its
+gt.txt and meta.json, so a regenerated pair is run again), pose, voxel and threads
 (a timeout is retried under a longer --timeout), so a later gate re-runs only what changed (the candidate and
 hybrid); --no-cache ignores it.
 """
@@ -172,6 +173,16 @@ class Pair:
 
     def key(self):
         return f"{self.source}/{self.pose}/{self.id}"
+
+    def content_sha(self):
+        """sha256 of gt.txt and meta.json: a regenerated pair (new generator, new frame) is a new cache entry."""
+        h = hashlib.sha256()
+        for f in ("gt.txt", "meta.json"):
+            path = os.path.join(self.dir, f)
+            if os.path.isfile(path):
+                with open(path, "rb") as fh:
+                    h.update(fh.read())
+        return h.hexdigest()[:16]
 
 
 def real_pairs(root, kinds):
@@ -803,6 +814,7 @@ def main(argv=None):
         except ValueError:
             cache = {}
     wsha = {cand: cand_sha, shipped: shipped_sha, rnd: sha256_file(rnd) if rnd else ""}
+    pair_sha = {p.key(): p.content_sha() for p in pairs}
     runs = []
     weights_err = False
     cached_runs = 0
@@ -812,7 +824,7 @@ def main(argv=None):
         for m, (features, w) in methods.items():
             k += 1
             key = "|".join([register_sha[:16], features, wsha.get(w, "-")[:16] if w else "-", p.key(),
-                            repr(p.voxel), str(a.threads), config_sha[p.kind]])
+                            repr(p.voxel), str(a.threads), config_sha[p.kind], pair_sha[p.key()]])
             hit = cache.get(key)
             if hit and hit["status"] == "timeout" and hit.get("timeout_s", 0) < a.timeout:
                 hit = None  # a longer limit now: try again

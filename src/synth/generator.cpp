@@ -180,8 +180,11 @@ Sweep object_sweep(Rng& rng, const Eigen::Vector3d& centre, double radius, const
     // A scanner registers its own views far better than a hand-held RGB-D sweep: a small per-view error only.
     out.est.push_back(k == 0 ? T : T * jitter(rng, 0.0, 0.002 * radius, 0.0, 0.1 * kDeg));
   }
-  out.frame = body_pose(out.truth[0].translation(), std::atan2(centre.y() - out.truth[0].translation().y(),
-                                                              centre.x() - out.truth[0].translation().x()),
+  // The fragment frame sits at the object (a turntable scanner's frame), gravity-aligned, x towards the object as
+  // seen from the first view: an error in rotation then shows in RTE at the object, not amplified by the
+  // scanning distance.
+  out.frame = body_pose(centre, std::atan2(centre.y() - out.truth[0].translation().y(),
+                                           centre.x() - out.truth[0].translation().x()),
                         0.0, 0.0);
   out.yaw = azimuth;
   out.sweep_deg = std::fabs(arc) / kDeg;

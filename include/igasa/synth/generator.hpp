@@ -5,7 +5,7 @@
 /// A pair is two fragments of one scene: indoor, two fused depth-camera sweeps of a room whose overlap is steered into
 /// [overlap_min, overlap_max]; outdoor, two LiDAR sweeps 2-10 m apart along a street. Each fragment is expressed in
 /// object, two partial range scans (a few fused views each) of one catalogue model scaled to object size, from
-/// viewpoints around it. Each fragment is expressed in
+/// viewpoints around it (frame origin at the object's centre, not at the sensor). Each fragment is expressed in
 /// its own gravity-aligned sensor frame (x forward, z up, origin at the first sensor pose); src is then re-posed by a
 /// seeded random rigid transform and gt maps the re-posed src into the tgt frame: p_tgt = R p_src + t.
 ///
