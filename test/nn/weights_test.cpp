@@ -18,10 +18,26 @@ using nn::Shape;
 using nn::Tensor;
 
 namespace {
+std::vector<std::string>& made_files() {
+  static std::vector<std::string> files;
+  return files;
+}
+
 // Per process: CTest runs each test in its own process, two at a time, and several tests write "valid".
 std::string tmp_path(const std::string& name) {
-  return std::string(IGASA_BINARY_DIR) + "/test_weights_" + std::to_string(::getpid()) + "_" + name + ".safetensors";
+  std::string p = std::string(IGASA_BINARY_DIR) + "/test_weights_" + std::to_string(::getpid()) + "_" + name + ".safetensors";
+  made_files().push_back(p);
+  return p;
 }
+
+// The per-process names would pile up in the build folder: each process removes its own at exit.
+class RemoveTempFiles : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    for (const auto& p : made_files()) std::remove(p.c_str());
+  }
+};
+[[maybe_unused]] ::testing::Environment* const kRemoveTempFiles = ::testing::AddGlobalTestEnvironment(new RemoveTempFiles);
 
 std::vector<unsigned char> slurp(const std::string& p) {
   std::ifstream in(p, std::ios::binary);
