@@ -6,7 +6,7 @@
 
 Pairs (read only; nothing here is ever trained on):
   real       <real-data>/<set>/<pair>/ (default ../shared/data) of the model's kinds (indoor model: indoor and
-             object; outdoor model: outdoor), each at its kind's voxel (indoor 0.05, indoor-lidar 0.1, outdoor
+             object; outdoor model: outdoor; object model (--kind object): object), each at its kind's voxel (indoor 0.05, indoor-lidar 0.1, outdoor
              0.3, object 0.005). Skipped when the folder is absent.
   synthetic  --synth-pairs igasa_synth pairs with the FIXED seed --synth-seed (909090, disjoint from the training
              pools' seeds, checked), generated once into training/data_cache/gate_<kind>/upright/ with
@@ -70,7 +70,7 @@ sys.path.insert(0, HERE)
 KIND_VOXEL = {"indoor": 0.05, "indoor-lidar": 0.1, "outdoor": 0.3, "object": 0.005}
 # (max RRE deg, max RTE m) per kind.
 KIND_SUCCESS = {"indoor": (15.0, 0.3), "indoor-lidar": (15.0, 0.3), "outdoor": (5.0, 2.0), "object": (15.0, 0.03)}
-MODEL_REAL_KINDS = {"indoor": ["indoor", "object"], "outdoor": ["outdoor"]}
+MODEL_REAL_KINDS = {"indoor": ["indoor", "object"], "outdoor": ["outdoor"], "object": ["object"]}
 # Each kind runs with the configuration the product ships for it (config/*.yaml), as a user would; --features,
 # --weights and --voxel on the command line override it. object.yaml runs the room-scale model at the object voxel.
 KIND_CONFIG = {"indoor": "indoor_rgbd.yaml", "indoor-lidar": "indoor_rgbd.yaml", "outdoor": "outdoor_lidar.yaml",
@@ -641,8 +641,9 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--candidate", required=True, help="weights file to judge (.safetensors)")
     ap.add_argument("--shipped", default=None, help="default weights/igasa_<kind>.safetensors when present")
-    ap.add_argument("--kind", default="auto", choices=["auto", "indoor", "outdoor"],
-                    help="model kind (auto: outdoor when the model voxel is >= 0.2 m)")
+    ap.add_argument("--kind", default="auto", choices=["auto", "indoor", "outdoor", "object"],
+                    help="model kind (auto: outdoor when the model voxel is >= 0.2 m, else indoor; object: a file "
+                         "for config/object.yaml, judged on the object pairs, --shipped defaults to igasa_object)")
     ap.add_argument("--promote", action="store_true", help="copy the candidate over the shipped file if it wins")
     ap.add_argument("--allow-limited-promote", action="store_true", help="let a --limit run promote")
     ap.add_argument("--limit", type=int, default=0,
