@@ -158,6 +158,10 @@ int main(int argc, char** argv) {
   cfg.sweep_scale = sweep_scale;
   cfg.indoor.density = density;
   if (width > 0) cfg.camera = DepthCameraParams::kinect(width, width * 3 / 4);
+  if (extent_min > extent_max) {
+    std::cerr << "igasa_synth: --object-extent (" << extent_min << ") exceeds --object-extent-max (" << extent_max << ")\n";
+    return 2;
+  }
   {
     const GeneratorConfig r = resolved(cfg);
     if (r.overlap_min > r.overlap_max) {
