@@ -2,18 +2,47 @@
 """Writes the ATTRIBUTION list of a weights file: every furniture model that appears in any pair of its training
 pools (igasa_synth meta.json "attribution"), grouped by Sweet Home 3D catalogue with the catalogue's licence.
 
-    python3 training/attribution.py POOL [POOL ...] > weights/igasa_<kind>.ATTRIBUTION.md
-A model fine-tuned from another lists the pools of both (its weights carry what both saw)."""
+    python3 training/attribution.py [--base weights/igasa_indoor.ATTRIBUTION.md] POOL [POOL ...] > weights/igasa_<kind>.ATTRIBUTION.md
+A model fine-tuned from another lists the pools of both (its weights carry what both saw); when those pools are
+gone, --base FILE takes the parent's list (a file this script wrote) instead."""
 import glob
 import json
 import os
+import re
 import sys
 
 
-def main(roots):
-    models, cats, pairs = {}, {}, 0
+def read_base(path):
+    """(models, catalogues, pairs) of an ATTRIBUTION.md written by this script."""
+    models, cats, pairs, cat = {}, {}, 0, None
+    for line in open(path, encoding="utf-8"):
+        line = line.rstrip("\n")
+        m = re.search(r"seen in (\d+) training pairs", line)
+        if m:
+            pairs = int(m.group(1))
+        if line.startswith("## "):
+            cat = line[3:].strip()
+        elif line.startswith("Licence: ") and cat:
+            lic, _, notice = line[len("Licence: "):].partition(" -- ")
+            cats[cat] = {"catalogue": cat, "licence": lic, "notice": notice}
+        elif line.startswith("- ") and cat:
+            m = re.match(r"- (.*) \(`(.*)`\) by (.*), ([^,]+)$", line)
+            if not m:
+                sys.exit(f"{path}: cannot read the line {line!r}")
+            models[m.group(2)] = {"id": m.group(2), "name": m.group(1), "creator": m.group(3),
+                                  "licence": m.group(4), "catalogue": cat}
+    if not models:
+        sys.exit(f"{path}: no models listed")
+    return models, cats, pairs
+
+
+def main(roots, base=None):
+    models, cats, pairs = read_base(base) if base else ({}, {}, 0)
     for root in roots:
-        for p in sorted(glob.glob(os.path.join(root, "*", "meta.json"))):
+        metas = sorted(glob.glob(os.path.join(root, "*", "meta.json")))
+        if not metas:
+            sys.exit(f"no igasa_synth pairs (*/meta.json) under {root}")
+        for p in metas:
             m = json.load(open(p, encoding="utf-8"))
             pairs += 1
             models.update({a["id"]: a for a in m.get("attribution", [])})
@@ -35,6 +64,10 @@ def main(roots):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2:
+    args = sys.argv[1:]
+    base = None
+    if len(args) >= 2 and args[0] == "--base":
+        base, args = args[1], args[2:]
+    if not args:
         sys.exit(__doc__)
-    main(sys.argv[1:])
+    main(args, base)
