@@ -1,6 +1,8 @@
 // YAML configuration: defaults, round trip, unknown keys, wrong types, shipped files.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include "igasa/core/errors.hpp"
 #include "igasa/pipeline/config.hpp"
 #include "igasa/pipeline/learned_source.hpp"
@@ -87,4 +89,13 @@ TEST(Config, BareWeightsNameResolvesToTheShippedFolder) {
   EXPECT_EQ(resolve_weights_path("", 0.1), dir + "igasa_indoor.safetensors");
   EXPECT_EQ(resolve_weights_path("", 0.3), dir + "igasa_outdoor.safetensors");
   EXPECT_EQ(resolve_weights_path("mine.safetensors", 0.3), dir + "mine.safetensors");
+}
+
+// Every shipped config names a weights file that ships (a renamed or new file must not leave a config behind).
+TEST(Config, ShippedConfigsNameShippedWeights) {
+  for (const char* f : {"indoor_rgbd.yaml", "outdoor_lidar.yaml", "object.yaml"}) {
+    const RegistrationConfig c = load_config(std::string(IGASA_SOURCE_DIR) + "/config/" + f);
+    const std::string w = resolve_weights_path(c.weights, c.voxel_size);
+    EXPECT_TRUE(std::ifstream(w).good()) << f << " names " << w;
+  }
 }
