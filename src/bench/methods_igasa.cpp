@@ -1,6 +1,7 @@
 // igasa as a benchmark method: the public PCL class, exactly as a user calls it.
 
 #include <chrono>
+#include <fstream>
 #include <memory>
 
 #include "igasa/bench/methods.hpp"
@@ -20,10 +21,13 @@ RegistrationConfig make_config(const std::string& features, const MethodParams& 
   cfg.units = "m";
   // As the shipped configs do: the default weights for the pair's voxel (the outdoor model for LiDAR when it ships);
   // where that is the room-scale model but the pair is not a room, it runs at the pair's voxel (config/object.yaml's
-  // allow_geometry_override). An explicit weights file is kept.
+  // allow_geometry_override), and object pairs get the object model when it ships. An explicit weights file is kept.
   if (cfg.features != FeatureMode::Fpfh && cfg.weights.empty() && p.kind != "indoor" &&
-      default_weights_path(cfg.voxel_size) == default_weights_path())
+      default_weights_path(cfg.voxel_size) == default_weights_path()) {
     cfg.allow_geometry_override = true;
+    const std::string object_model = resolve_weights_path("igasa_object.safetensors");
+    if (p.kind == "object" && std::ifstream(object_model).good()) cfg.weights = object_model;
+  }
   return cfg;
 }
 
