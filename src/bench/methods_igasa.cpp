@@ -28,6 +28,7 @@ RegistrationConfig make_config(const std::string& features, const MethodParams& 
     const std::string object_model = resolve_weights_path("igasa_object.safetensors");
     if (p.kind == "object" && std::ifstream(object_model).good()) cfg.weights = object_model;
   }
+  if (p.kind == "object") cfg.validation.verify_symmetry = true;  // as config/object.yaml
   return cfg;
 }
 

@@ -105,7 +105,9 @@ const std::vector<std::pair<std::string, Section>>& schema() {
          field(&RegistrationConfig::validation, &ValidationConfig::min_information_eigenvalue)},
         {"verify_half_turns", field(&RegistrationConfig::validation, &ValidationConfig::verify_half_turns)},
         {"precision_factor", field(&RegistrationConfig::validation, &ValidationConfig::precision_factor)},
-        {"min_precision_ratio", field(&RegistrationConfig::validation, &ValidationConfig::min_precision_ratio)}}},
+        {"min_precision_ratio", field(&RegistrationConfig::validation, &ValidationConfig::min_precision_ratio)},
+        {"verify_symmetry", field(&RegistrationConfig::validation, &ValidationConfig::verify_symmetry)},
+        {"max_symmetry_ratio", field(&RegistrationConfig::validation, &ValidationConfig::max_symmetry_ratio)}}},
       {"limits", {{"max_input_points", field(&RegistrationConfig::limits, &LimitsConfig::max_input_points)},
                   {"max_voxel_points", field(&RegistrationConfig::limits, &LimitsConfig::max_voxel_points)},
                   {"max_memory_mb", field(&RegistrationConfig::limits, &LimitsConfig::max_memory_mb)},
@@ -173,6 +175,8 @@ void RegistrationConfig::validate() const {
   require(validation.min_uniqueness >= 1.0, "validation.min_uniqueness must be >= 1");
   require(validation.precision_factor > 0, "validation.precision_factor must be > 0");
   require(validation.min_precision_ratio >= 1.0, "validation.min_precision_ratio must be >= 1");
+  require(validation.max_symmetry_ratio > 0 && validation.max_symmetry_ratio <= 1.0,
+          "validation.max_symmetry_ratio must be in (0, 1]");
   require(limits.max_input_points > 0 && limits.max_voxel_points > 0 && limits.max_memory_mb > 0,
           "limits must be > 0");
   require(limits.learned_max_superpoints >= 0, "limits.learned_max_superpoints must be >= 0 (0 = no crop)");

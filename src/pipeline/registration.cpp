@@ -174,6 +174,34 @@ std::vector<Eigen::Isometry3d> half_turns(const Cloud& src, const KdTree& tgt_tr
   return out;
 }
 
+/// Turns of @p T by 90, 120, 180, 240 and 270 deg about the three principal axes of its overlap, through the
+/// overlap's centroid (the overlap as in half_turns). A symmetric object fits its own turned copy about such an
+/// axis. Empty when the overlap has under 10 points.
+std::vector<Eigen::Isometry3d> symmetry_turns(const Cloud& src, const KdTree& tgt_tree, const Eigen::Isometry3d& T,
+                                              double max_d) {
+  std::vector<Eigen::Vector3d> ov;
+  const std::vector<int> nn = match_points(src, tgt_tree, T, max_d);
+  for (std::size_t i = 0; i < src.size(); ++i)
+    if (nn[i] >= 0) ov.push_back(T * src[i].cast<double>());
+  std::vector<Eigen::Isometry3d> out;
+  if (ov.size() < 10) return out;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& x : ov) c += x;
+  c /= static_cast<double>(ov.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& x : ov) cov += (x - c) * (x - c).transpose();
+  const Eigen::Matrix3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors();
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  for (int a = 0; a < 3; ++a)
+    for (double deg : {90.0, 120.0, 180.0, 240.0, 270.0}) {
+      Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+      turn.linear() = Eigen::AngleAxisd(deg * kDeg, ev.col(a).normalized()).toRotationMatrix();
+      turn.translation() = c - turn.linear() * c;
+      out.push_back(turn * T);
+    }
+  return out;
+}
+
 }  // namespace
 
 Eigen::Isometry3d to_units(const Eigen::Isometry3d& T_m, double s) {
@@ -556,6 +584,55 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
                   "the overlap constrains the pose poorly (smallest normalized information eigenvalue " +
                       fmt(min_eig) + " < " + fmt(cfg_.validation.min_information_eigenvalue) + ")");
   if (!r.converged) return finish(FailureReason::NotConverged, "IGAR did not converge");
+
+  // Symmetry check, on a pose that passed everything else: a turn of it that ICP settles close to its start and
+  // that aligns nearly as many points precisely means the data do not decide between the two.
+  if (cfg_.validation.verify_symmetry) {
+    tc = Clock::now();
+    const double res = cfg_.validation.precision_factor * v;
+    const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
+    // ICP on an even subsample of at most 2000 source points (the turns only need pulling in; the count that
+    // decides is on every point), and only for turns that already bring half the pose's overlap within 4 voxels:
+    // on a scene no turn fits this skips every ICP run.
+    const std::size_t stride = (src.points.size() + 1999) / 2000;
+    Cloud sub;
+    for (std::size_t i = 0; i < src.points.size(); i += stride) sub.push_back(src.points[i]);
+    auto near_count = [&](const Eigen::Isometry3d& T) {
+      const std::vector<int> nn = match_points(sub, *tgt.tree, T, 4.0 * v);
+      return static_cast<int>(std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; }));
+    };
+    const int own_near = near_count(Tf);
+    const int iters = std::max(1, std::min(15, cfg_.icp.iterations));
+    int best_n = 0;
+    double best_deg = 0;
+    for (const Eigen::Isometry3d& T0 : symmetry_turns(src.points, *tgt.tree, Tf, rin)) {
+      if (2 * near_count(T0) < own_near) continue;
+      // Wide capture first (4 voxels), then the usual cap; a turn that slides over 15 deg or 8 voxels away from
+      // its start has found another alignment (often the pose itself) and does not count.
+      Eigen::Isometry3d Th = T0;
+      bool kept = true;
+      for (double cap : {4.0, cfg_.icp.max_distance_factor}) {
+        const IcpResult icp =
+            point_to_plane_icp(sub, tgt.points, tgt.normals, *tgt.tree, Th, cap * v, iters, cfg_.icp.epsilon);
+        if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
+        if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > 15.0 || translation_error(Th, T0) > 8.0 * v) {
+          kept = false;
+          break;
+        }
+      }
+      if (!kept) continue;
+      const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
+      if (n > best_n) best_n = n, best_deg = rotation_error_deg(Th, Tf);
+    }
+    r.symmetry_ratio = static_cast<double>(best_n) / static_cast<double>(std::max(1, own));
+    r.timings.add("symmetry", seconds_since(tc));
+    if (r.symmetry_ratio >= cfg_.validation.max_symmetry_ratio)
+      return finish(FailureReason::Ambiguous,
+                    "the geometry is symmetric: a pose turned " + fmt(best_deg) + " deg aligns " +
+                        std::to_string(best_n) + " points precisely against the pose's " + std::to_string(own) +
+                        " (ratio " + fmt(r.symmetry_ratio) + " >= validation.max_symmetry_ratio " +
+                        fmt(cfg_.validation.max_symmetry_ratio) + ")");
+  }
   return finish(FailureReason::None, "ok");
 }
 

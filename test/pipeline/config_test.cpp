@@ -50,6 +50,9 @@ TEST(Config, WrongTypesAndRangesAreErrors) {
   EXPECT_THROW(parse_config("validation:\n  precision_factor: 0\n"), ConfigError);
   EXPECT_THROW(parse_config("validation:\n  min_precision_ratio: 0.5\n"), ConfigError);
   EXPECT_FALSE(parse_config("validation:\n  verify_half_turns: false\n").validation.verify_half_turns);
+  EXPECT_TRUE(parse_config("validation:\n  verify_symmetry: true\n").validation.verify_symmetry);
+  EXPECT_THROW(parse_config("validation:\n  max_symmetry_ratio: 0\n"), ConfigError);
+  EXPECT_THROW(parse_config("validation:\n  max_symmetry_ratio: 1.5\n"), ConfigError);
 }
 
 TEST(Config, EmptyTextKeepsDefaults) {

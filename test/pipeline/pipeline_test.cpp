@@ -147,6 +147,40 @@ TEST(Pipeline, AFailingSourceDoesNotFailTheOthers) {
   }
 }
 
+// validation.verify_symmetry: an open square box fits its copy turned 90 deg about its vertical axis, so even the
+// true pose is not determined by the data and the result is Ambiguous (pose kept); the room, which no turn fits,
+// stays valid. Off, the box is valid.
+TEST(Pipeline, SymmetryCheckFlagsASymmetricObject) {
+  std::mt19937 r1(5), r2(6);
+  Cloud a, b;
+  test::add_box(a, {0.f, 0.f, 0.3f}, {0.5f, 0.5f, 0.3f}, 0.01f, r1);
+  test::add_box(b, {0.f, 0.f, 0.3f}, {0.5f, 0.5f, 0.3f}, 0.01f, r2);
+  test::add_noise(a, 0.002f, 7);
+  test::add_noise(b, 0.002f, 8);
+  const Eigen::Isometry3d gt = test::random_pose(9, 1.0);  // maps src into tgt
+  const Cloud src = test::transform(a, gt.inverse());
+  RegistrationConfig c = cfg();
+  const auto oracle = std::make_shared<OracleSource>(gt, 0.5);
+  const RegistrationResult off = Pipeline(c, {oracle}).align(src, b);
+  ASSERT_TRUE(off.valid) << off.message;
+  EXPECT_EQ(off.symmetry_ratio, 0.0);
+  c.validation.verify_symmetry = true;
+  const RegistrationResult on = Pipeline(c, {oracle}).align(src, b);
+  EXPECT_FALSE(on.valid);
+  EXPECT_EQ(on.reason, FailureReason::Ambiguous) << on.message;
+  EXPECT_GE(on.symmetry_ratio, c.validation.max_symmetry_ratio);
+  EXPECT_NE(on.message.find("symmetric"), std::string::npos) << on.message;
+  EXPECT_LT(rotation_error_deg(on.T_target_source, gt), 1.0);  // flagged, not moved
+  EXPECT_GT(on.timings.get("symmetry"), 0.0);
+
+  Cloud rs, rt;
+  Eigen::Isometry3d rgt;
+  test::room_pair(1, rs, rt, rgt);
+  const RegistrationResult room = Pipeline(c, {std::make_shared<OracleSource>(rgt, 0.5)}).align(rs, rt);
+  ASSERT_TRUE(room.valid) << room.message;
+  EXPECT_LT(room.symmetry_ratio, c.validation.max_symmetry_ratio);
+}
+
 TEST(Pipeline, GuessIsComposedIntoTheResult) {
   Cloud src, tgt;
   Eigen::Isometry3d gt;

@@ -93,6 +93,9 @@ struct RegistrationResult {
   /// precisely aligned points of the best half-turn of the pose over the pose's own (validation.verify_half_turns;
   /// 0 = not tested); above min_precision_ratio the half-turn replaced the pose
   double half_turn_ratio = 0.0;
+  /// precisely aligned points of the best symmetric turn of the final pose over the pose's own
+  /// (validation.verify_symmetry; 0 = not tested, or no turn fitted); from max_symmetry_ratio on it is Ambiguous
+  double symmetry_ratio = 0.0;
   double overlap = 0.0;            ///< fraction of voxelized source points with a target point within the inlier radius
   double voxel_size = 0.0;         ///< voxel size actually used (m)
   std::size_t num_source_points = 0;  ///< voxelized source points
