@@ -722,7 +722,11 @@ Pair Generator::object(int index) const {
   constexpr std::size_t kMinPoints = 200;
   constexpr double kMaxSymmetry = 0.6;
   constexpr int kSceneTries = 16;  // about half the catalogue models look alike turned by 180 deg
-  for (int scene_try = 0; scene_try < kSceneTries; ++scene_try) {
+  // A pair that has nothing usable yet gets up to 4 x kSceneTries models (a run of small or glassy ones must not end
+  // a pool), still skipping turn-symmetric ones but the last; a pair the first kSceneTries settle with a model that is
+  // not turn-symmetric is unchanged.
+  for (int scene_try = 0; scene_try < kSceneTries || (take.src.empty() && scene_try < 4 * kSceneTries); ++scene_try) {
+    const int tries = take.src.empty() ? 4 * kSceneTries : kSceneTries;
     Take k;
     Rng srng = rng.fork(1 + 10 * static_cast<std::uint64_t>(scene_try));
     k.scene = std::make_shared<Scene>(build_object_scene(srng, lib_.get(), cfg_.object_extent_min, cfg_.object_extent_max));
@@ -730,7 +734,7 @@ Pair Generator::object(int index) const {
     const Eigen::Vector3d centre = box.center().cast<double>();
     const double radius = std::max(1e-3, 0.5 * static_cast<double>(box.sizes().norm()));
     k.symmetry = turn_symmetry(k.scene->world, centre, radius);
-    if (k.symmetry > kMaxSymmetry && scene_try + 1 < kSceneTries) continue;
+    if (k.symmetry > kMaxSymmetry && scene_try + 1 < tries) continue;
     // The room camera, brought to object scale: a close-range scanner (near limit under the object's size, noise
     // and surface relief a fraction of it) with the same field of view, dropouts and holes.
     k.cam_cfg = cfg_;
@@ -786,7 +790,7 @@ Pair Generator::object(int index) const {
     if (better) take = std::move(k);
     if (usable && take.in_range && take.symmetry <= kMaxSymmetry) break;
   }
-  if (take.src.empty()) return pair;  // sixteen models in a row showed the scanner nothing: reported as empty
+  if (take.src.empty()) return pair;  // 64 models in a row showed the scanner nothing: reported as empty
   pair.src = std::move(take.src);
   pair.tgt = std::move(take.tgt);
   pair.overlap = take.ov;

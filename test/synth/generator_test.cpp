@@ -515,3 +515,21 @@ TEST(Furniture, ObjectPairFromACatalogueModel) {
   EXPECT_TRUE(same_cloud(p.src, again.src));
   EXPECT_TRUE(same_cloud(p.tgt, again.tgt));
 }
+
+// Pair 60 of seed 9595: its first sixteen models show the default scanner under 200 points or are turn-symmetric;
+// it used to come back empty and end igasa_synth's pool. Further models give it a usable, non-symmetric pair.
+TEST(Furniture, ObjectPairOutlastsARunOfUnusableModels) {
+  auto lib = furniture_or_skip();
+  if (!lib) GTEST_SKIP() << "no furniture library (package sweethome3d-furniture or libzip missing)";
+  GeneratorConfig c;
+  c.kind = Kind::Object;
+  c.seed = 9595;
+  const Pair p = Generator(c, lib).generate(60);
+  ASSERT_FALSE(p.src.empty());
+  ASSERT_FALSE(p.tgt.empty());
+  const auto m = nlohmann::json::parse(p.meta_json);
+  EXPECT_LE(m["scene"]["turn_symmetry"].get<double>(), 0.6);
+  std::size_t n = 0;
+  EXPECT_LT(median_p2plane(p.src, p.tgt, p.T_tgt_src, 0.01, &n), 0.001);
+  EXPECT_GT(n, 100u);
+}
