@@ -591,10 +591,10 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     tc = Clock::now();
     const double res = cfg_.validation.precision_factor * v;
     const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
-    // ICP on an even subsample of at most 2000 source points (the turns only need pulling in; the count that
-    // decides is on every point), and only for turns that already bring half the pose's overlap within 4 voxels:
-    // on a scene no turn fits this skips every ICP run.
-    const std::size_t stride = (src.points.size() + 1999) / 2000;
+    // ICP on an even subsample of at most 500 source points, 10 iterations a stage (the turns only need pulling in;
+    // the count that decides is on every point), and only for turns that already bring half the pose's overlap
+    // within 4 voxels: on a scene no turn fits this skips every ICP run.
+    const std::size_t stride = (src.points.size() + 499) / 500;
     Cloud sub;
     for (std::size_t i = 0; i < src.points.size(); i += stride) sub.push_back(src.points[i]);
     auto near_count = [&](const Eigen::Isometry3d& T) {
@@ -602,7 +602,7 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
       return static_cast<int>(std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; }));
     };
     const int own_near = near_count(Tf);
-    const int iters = std::max(1, std::min(15, cfg_.icp.iterations));
+    const int iters = std::max(1, std::min(10, cfg_.icp.iterations));
     int best_n = 0;
     double best_deg = 0;
     for (const Eigen::Isometry3d& T0 : symmetry_turns(src.points, *tgt.tree, Tf, rin)) {
