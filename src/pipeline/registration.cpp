@@ -129,20 +129,30 @@ std::pair<FailureReason, std::string> source_stage(const std::string& name, cons
 /// vote for: the densest cluster (radius @p vote_r) of q - R p. Rotation-invariant descriptors confuse a surface
 /// with its turned copy, and the poses that confusion yields are half-turns of the truth about such an axis.
 /// Empty when the overlap has under 10 points. Votes over at most @p max_vote candidates.
-std::vector<Eigen::Isometry3d> half_turns(const Cloud& src, const KdTree& tgt_tree, const PointMatches& cand,
-                                          const Eigen::Isometry3d& T, double max_d, double vote_r, int max_vote) {
+/// Centroid @p c and principal axes @p ev (columns, ascending variance) of the overlap of @p src under @p T: the
+/// source points with a target point within @p max_d, in the target frame. False when it has under 10 points.
+bool overlap_axes(const Cloud& src, const KdTree& tgt_tree, const Eigen::Isometry3d& T, double max_d,
+                  Eigen::Vector3d* c, Eigen::Matrix3d* ev) {
   std::vector<Eigen::Vector3d> ov;
   const std::vector<int> nn = match_points(src, tgt_tree, T, max_d);
   for (std::size_t i = 0; i < src.size(); ++i)
     if (nn[i] >= 0) ov.push_back(T * src[i].cast<double>());
-  std::vector<Eigen::Isometry3d> out;
-  if (ov.size() < 10 || cand.size() < 3) return out;
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& x : ov) c += x;
-  c /= static_cast<double>(ov.size());
+  if (ov.size() < 10) return false;
+  *c = Eigen::Vector3d::Zero();
+  for (const auto& x : ov) *c += x;
+  *c /= static_cast<double>(ov.size());
   Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto& x : ov) cov += (x - c) * (x - c).transpose();
-  const Eigen::Matrix3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors();  // ascending
+  for (const auto& x : ov) cov += (x - *c) * (x - *c).transpose();
+  *ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors();
+  return true;
+}
+
+std::vector<Eigen::Isometry3d> half_turns(const Cloud& src, const KdTree& tgt_tree, const PointMatches& cand,
+                                          const Eigen::Isometry3d& T, double max_d, double vote_r, int max_vote) {
+  std::vector<Eigen::Isometry3d> out;
+  Eigen::Vector3d c;
+  Eigen::Matrix3d ev;
+  if (cand.size() < 3 || !overlap_axes(src, tgt_tree, T, max_d, &c, &ev)) return out;
   std::vector<Eigen::Vector3d> axes{ev.col(0).normalized()};
   for (int k = 0; k < 12; ++k) {
     const double phi = k * 3.14159265358979323846 / 12.0;
@@ -179,18 +189,10 @@ std::vector<Eigen::Isometry3d> half_turns(const Cloud& src, const KdTree& tgt_tr
 /// axis. Empty when the overlap has under 10 points.
 std::vector<Eigen::Isometry3d> symmetry_turns(const Cloud& src, const KdTree& tgt_tree, const Eigen::Isometry3d& T,
                                               double max_d) {
-  std::vector<Eigen::Vector3d> ov;
-  const std::vector<int> nn = match_points(src, tgt_tree, T, max_d);
-  for (std::size_t i = 0; i < src.size(); ++i)
-    if (nn[i] >= 0) ov.push_back(T * src[i].cast<double>());
   std::vector<Eigen::Isometry3d> out;
-  if (ov.size() < 10) return out;
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& x : ov) c += x;
-  c /= static_cast<double>(ov.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto& x : ov) cov += (x - c) * (x - c).transpose();
-  const Eigen::Matrix3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors();
+  Eigen::Vector3d c;
+  Eigen::Matrix3d ev;
+  if (!overlap_axes(src, tgt_tree, T, max_d, &c, &ev)) return out;
   constexpr double kDeg = 3.14159265358979323846 / 180.0;
   for (int a = 0; a < 3; ++a)
     for (double deg : {90.0, 120.0, 180.0, 240.0, 270.0}) {
@@ -200,6 +202,18 @@ std::vector<Eigen::Isometry3d> symmetry_turns(const Cloud& src, const KdTree& tg
       out.push_back(turn * T);
     }
   return out;
+}
+
+/// ICP from @p from (capture @p cap m, @p iters iterations) on @p src; false when the result is not finite or has
+/// slid over 15 deg or 8 voxels (@p v m) from the turn @p T0 it started as: it found another alignment, not this one.
+bool pull_in(const Cloud& src, const PreparedCloud& tgt, const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from,
+             double cap, int iters, double eps, double v, Eigen::Isometry3d* out) {
+  const IcpResult icp = point_to_plane_icp(src, tgt.points, tgt.normals, *tgt.tree, from, cap, iters, eps);
+  const Eigen::Isometry3d Th = icp.iterations > 0 && icp.T.matrix().allFinite() ? icp.T : from;
+  if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > 15.0 || translation_error(Th, T0) > 8.0 * v)
+    return false;
+  *out = Th;
+  return true;
 }
 
 }  // namespace
@@ -501,13 +515,7 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     const int iters = std::max(1, cfg_.icp.iterations);
     auto pulled_in = [&](const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from, double cap,
                          Eigen::Isometry3d* out) {
-      const IcpResult icp = point_to_plane_icp(src.points, tgt.points, tgt.normals, *tgt.tree, from, cap * v, iters,
-                                               cfg_.icp.epsilon);
-      const Eigen::Isometry3d Th = icp.iterations > 0 && icp.T.matrix().allFinite() ? icp.T : from;
-      if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > 15.0 || translation_error(Th, T0) > 8.0 * v)
-        return false;
-      *out = Th;
-      return true;
+      return pull_in(src.points, tgt, T0, from, cap * v, iters, cfg_.icp.epsilon, v, out);
     };
     struct Turn {
       int n;          // precise points after the wide ICP
@@ -609,18 +617,10 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
       if (2 * near_count(T0) < own_near) continue;
       // Wide capture first (4 voxels), then the usual cap; a turn that slides over 15 deg or 8 voxels away from
       // its start has found another alignment (often the pose itself) and does not count.
-      Eigen::Isometry3d Th = T0;
-      bool kept = true;
-      for (double cap : {4.0, cfg_.icp.max_distance_factor}) {
-        const IcpResult icp =
-            point_to_plane_icp(sub, tgt.points, tgt.normals, *tgt.tree, Th, cap * v, iters, cfg_.icp.epsilon);
-        if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
-        if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > 15.0 || translation_error(Th, T0) > 8.0 * v) {
-          kept = false;
-          break;
-        }
-      }
-      if (!kept) continue;
+      Eigen::Isometry3d Th;
+      if (!pull_in(sub, tgt, T0, T0, 4.0 * v, iters, cfg_.icp.epsilon, v, &Th) ||
+          !pull_in(sub, tgt, T0, Th, cfg_.icp.max_distance_factor * v, iters, cfg_.icp.epsilon, v, &Th))
+        continue;
       const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
       if (n > best_n) best_n = n, best_deg = rotation_error_deg(Th, Tf);
     }

@@ -79,8 +79,8 @@ struct ValidationConfig {
   double min_precision_ratio = 1.5;  ///< precise points a half-turn needs, over the pose's, to replace it
   /// Before accepting a pose, turn it about the three principal axes of its overlap by 90, 120, 180, 240 and 270 deg
   /// and let ICP pull each turn in: when one fits the geometry nearly as precisely as the pose (a symmetric
-  /// object), the pose is not determined by the data and the result is Ambiguous. Off by default (30 ICP runs, about
-  /// a second on room-size clouds); config/object.yaml turns it on.
+  /// object), the pose is not determined by the data and the result is Ambiguous. Off by default (up to 30 ICP runs,
+  /// about a second on room-size clouds); config/object.yaml turns it on.
   bool verify_symmetry = false;
   double max_symmetry_ratio = 0.8;  ///< precise points of the best turn over the pose's from which it is ambiguous
 };
