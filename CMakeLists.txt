@@ -72,6 +72,9 @@ endif()
 target_compile_definitions(igasa_core PRIVATE
   IGASA_SOURCE_WEIGHTS_DIR="${PROJECT_SOURCE_DIR}/weights"
   IGASA_INSTALL_WEIGHTS_DIR="${CMAKE_INSTALL_PREFIX}/${IGASA_WEIGHTS_INSTALL_DIR}")
+# Only config.cpp needs the preset folders: defined on that file so moving them rebuilds one object.
+set_source_files_properties(${PROJECT_SOURCE_DIR}/src/pipeline/config.cpp PROPERTIES COMPILE_DEFINITIONS
+  "IGASA_SOURCE_CONFIG_DIR=\"${PROJECT_SOURCE_DIR}/config\";IGASA_INSTALL_CONFIG_DIR=\"${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_DATADIR}/igasa/config\"")
 igasa_target_options(igasa_core)
 set(IGASA_EXPORT_TARGETS igasa_core)
 

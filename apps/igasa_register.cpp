@@ -85,7 +85,9 @@ int main(int argc, char** argv) {
   app.add_option("source", src_path, "source cloud (.pcd or .ply)");
   app.add_option("target", tgt_path, "target cloud (.pcd or .ply)");
   app.add_option("-o,--output", out_path, "write the aligned source here (.pcd or .ply)");
-  app.add_option("--config", config_path, "YAML configuration (see config/*.yaml; --dump-config shows every key)");
+  app.add_option("--config", config_path,
+                 "YAML configuration file, or a shipped preset by name: indoor_rgbd, outdoor_lidar, object "
+                 "(--dump-config shows every key)");
   app.add_option("--weights", weights_path, "weights file for the learned path (.safetensors)");
   app.add_option("--features", features, "correspondences: learned, fpfh or hybrid")
       ->check(CLI::IsMember({"learned", "fpfh", "hybrid"}));

@@ -31,7 +31,7 @@ from igasa import losses as Lo  # noqa: E402
 from igasa import preprocess as pp  # noqa: E402
 from igasa.model import pyramid_to_torch  # noqa: E402
 
-KEYS = ("coarse_ir", "coarse_ir_ov", "fine_ir", "dense_ir")
+KEYS = ("coarse_ir", "coarse_ir_ov", "coarse_ir_top", "fine_ir", "dense_ir")
 
 
 def stored_overlap(ref):

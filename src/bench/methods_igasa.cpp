@@ -1,7 +1,6 @@
 // igasa as a benchmark method: the public PCL class, exactly as a user calls it.
 
 #include <chrono>
-#include <fstream>
 #include <memory>
 
 #include "igasa/bench/methods.hpp"
@@ -19,16 +18,11 @@ RegistrationConfig make_config(const std::string& features, const MethodParams& 
   cfg.num_threads = p.threads;
   cfg.seed = p.seed;
   cfg.units = "m";
-  // As the shipped configs do: the default weights for the pair's voxel (the outdoor model for LiDAR when it ships);
-  // where that is the room-scale model but the pair is not a room, it runs at the pair's voxel (config/object.yaml's
-  // allow_geometry_override), and object pairs get the object model when it ships. An explicit weights file is kept.
+  // Object pairs arrive with the shipped object preset (runner). Other pairs that are not rooms but whose voxel
+  // picks the room-scale model run it at the pair's voxel, as allow_geometry_override does in the presets.
   if (cfg.features != FeatureMode::Fpfh && cfg.weights.empty() && p.kind != "indoor" &&
-      default_weights_path(cfg.voxel_size) == default_weights_path()) {
+      default_weights_path(cfg.voxel_size) == default_weights_path())
     cfg.allow_geometry_override = true;
-    const std::string object_model = resolve_weights_path("igasa_object.safetensors");
-    if (p.kind == "object" && std::ifstream(object_model).good()) cfg.weights = object_model;
-  }
-  if (p.kind == "object") cfg.validation.verify_symmetry = true;  // as config/object.yaml
   return cfg;
 }
 

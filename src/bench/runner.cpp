@@ -255,9 +255,16 @@ int run_benchmark(const BenchmarkOptions& opt) {
   base.seed = opt.seed;
   base.ransac_iterations = opt.ransac_iterations;
   base.sacia_iterations = opt.sacia_iterations;
+  // Object pairs run what a user runs on object scans (the shipped object preset) unless --config is given.
+  MethodParams object_base = base;
   try {
-    if (!opt.config_path.empty()) base.igasa = load_config(opt.config_path);
-    if (!opt.weights_path.empty()) base.igasa.weights = opt.weights_path;
+    if (!opt.config_path.empty()) {
+      base.igasa = load_config(opt.config_path);
+      object_base.igasa = base.igasa;
+    } else {
+      object_base.igasa = load_config("object");
+    }
+    if (!opt.weights_path.empty()) base.igasa.weights = object_base.igasa.weights = opt.weights_path;
   } catch (const Error& e) {
     std::fprintf(stderr, "igasa_benchmark: config error: %s\n", e.what());
     return 2;
@@ -409,7 +416,7 @@ int run_benchmark(const BenchmarkOptions& opt) {
           progress.done(result_line(rec));
           continue;
         }
-        MethodParams p = base;
+        MethodParams p = spec.kind == "object" ? object_base : base;
         p.kind = spec.kind;
         p.voxel_m = voxel;
         progress.start(spec.set + "/" + spec.name + " " + m);

@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <map>
@@ -229,8 +230,27 @@ RegistrationConfig parse_root(const YAML::Node& root, const RegistrationConfig& 
 }
 }  // namespace
 
-RegistrationConfig load_config(const std::string& yaml_path) {
+std::string shipped_config_path(const std::string& name) {
+  const bool has_ext = name.size() >= 5 && name.compare(name.size() - 5, 5, ".yaml") == 0;
+  const std::string file = has_ext ? name : name + ".yaml";
+  const char* env = std::getenv("IGASA_CONFIG_DIR");
+  if (env && *env) return std::string(env) + "/" + file;
+  const std::string installed = std::string(IGASA_INSTALL_CONFIG_DIR) + "/" + file;
+  if (std::ifstream(installed).good()) return installed;
+  return std::string(IGASA_SOURCE_CONFIG_DIR) + "/" + file;
+}
+
+RegistrationConfig load_config(const std::string& yaml_path_or_preset) {
+  std::string yaml_path = yaml_path_or_preset;
   std::ifstream in(yaml_path);
+  // A bare name that is not a file here is a shipped preset ("object", "indoor_rgbd.yaml").
+  if (!in && yaml_path.find('/') == std::string::npos) {
+    yaml_path = shipped_config_path(yaml_path_or_preset);
+    in.open(yaml_path);
+    if (!in)
+      throw ConfigError("cannot open config file '" + yaml_path_or_preset + "' (nor the shipped preset '" + yaml_path +
+                        "')");
+  }
   if (!in) throw ConfigError("cannot open config file '" + yaml_path + "'");
   std::stringstream ss;
   ss << in.rdbuf();

@@ -100,6 +100,16 @@ TEST(Cli, ConfigErrorsNameTheKey) {
   EXPECT_EQ(run("--config /nonexistent.yaml --dump-config").code, 2);
 }
 
+TEST(Cli, ConfigByPresetName) {
+  const CliRun r = run("--config object --dump-config");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("verify_symmetry: true"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("igasa_object.safetensors"), std::string::npos) << r.out;
+  const CliRun bad = run("--config no_such_preset --dump-config");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.out.find("no_such_preset.yaml"), std::string::npos) << bad.out;
+}
+
 TEST(Cli, WeightsErrorsExitWithThree) {
   const std::string junk = tmp("junk.safetensors", std::string(64, '\x7f'));
   for (const std::string& w : {std::string("/nonexistent/w.safetensors"), junk}) {

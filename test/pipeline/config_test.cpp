@@ -102,3 +102,21 @@ TEST(Config, ShippedConfigsNameShippedWeights) {
     EXPECT_TRUE(std::ifstream(w).good()) << f << " names " << w;
   }
 }
+
+// `--config object` (no path) loads the shipped preset, the same file as its full path; a missing preset names both.
+TEST(Config, BarePresetNameLoadsTheShippedFile) {
+  const RegistrationConfig by_name = load_config("object");
+  const RegistrationConfig by_path = load_config(std::string(IGASA_SOURCE_DIR) + "/config/object.yaml");
+  EXPECT_EQ(dump_config(by_name), dump_config(by_path));
+  EXPECT_TRUE(by_name.validation.verify_symmetry);
+  EXPECT_DOUBLE_EQ(load_config("outdoor_lidar.yaml").voxel_size, 0.3);
+  EXPECT_EQ(shipped_config_path("object"), shipped_config_path("object.yaml"));
+  try {
+    load_config("no_such_preset");
+    FAIL() << "a missing preset must throw";
+  } catch (const ConfigError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("no_such_preset"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("no_such_preset.yaml"), std::string::npos) << msg;
+  }
+}

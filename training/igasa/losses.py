@@ -5,6 +5,12 @@ Coarse (minor nodes, descriptors phi, ground truth = patch overlap O from data.n
   softplus(LSE_pos(g a_p (d - m_p)) + LSE_neg(g a_n (m_n - d))) / g with a_p = relu(d - o_p) w, a_n = relu(o_n - d)
   (both detached), w = O^pos_weight_power; anchors from both clouds.
 - "dual_softmax": -sum_pos w log(softmax_row(S / t) softmax_col(S / t)) / sum_pos w, S = phi_s phi_t^T.
+Low-overlap options (both off by default; the shipped files were trained without them):
+- "ds_unmatched_weight" w_u: nodes with no overlap at all (their O row / column is 0) add
+  w_u * mean(-log(1 - max_j P_ij)) with P the dual-softmax probability, so a node outside the overlap learns a flat
+  row: the C++ engine ranks coarse pairs by P (coarse_topk), and at low overlap most nodes are outside it.
+- "lowov_power" p: the pair's coarse loss is scaled by clamp((lowov_ref / overlap)^p, 1, lowov_max), overlap =
+  the share of source nodes with any patch overlap, so low-overlap pairs weigh more.
 Positives: (a, b) with O_ab > pos_overlap that is the maximum of its row and of its column ("mutual", the
 default) or every O_ab > pos_overlap ("all"); negatives: O_ab == 0 (pairs with a little overlap are ignored).
 Fine (level-1 descriptors delta): InfoNCE inside the ground-truth window of every level-1 point with a GT match
@@ -35,6 +41,8 @@ DEFAULT_LOSS = {
     "ds_temperature": 0.1,       # dual softmax temperature on cosine similarities
     "fine_temperature": 0.1,
     "w_coarse": 1.0, "w_fine": 1.0, "w_pose": 0.0,
+    "ds_unmatched_weight": 0.0,  # > 0: push the dual-softmax peak of nodes outside the overlap down
+    "lowov_power": 0.0, "lowov_ref": 0.4, "lowov_max": 3.0,  # > 0: weight low-overlap pairs' coarse loss up
     "pose_temperature": 0.05, "pose_max_nodes": 128,
 }
 
@@ -85,7 +93,33 @@ def coarse_dual_softmax(phi_s, phi_t, O, cfg):
     dev = phi_s.device
     ww = torch.from_numpy(w[ii, jj].astype(np.float32)).to(dev)
     loss = -(ww * logp[torch.from_numpy(ii).to(dev), torch.from_numpy(jj).to(dev)]).sum() / ww.sum()
-    return loss, {"coarse_pos": int(pos.sum()), "coarse_anchors": int(len(ii))}
+    info = {"coarse_pos": int(pos.sum()), "coarse_anchors": int(len(ii))}
+    if cfg.get("ds_unmatched_weight", 0.0) > 0:
+        lu = unmatched_penalty(logp, O)
+        loss = loss + cfg["ds_unmatched_weight"] * lu
+        info["loss_unmatched"] = float(lu.detach())
+    return loss, info
+
+
+def unmatched_penalty(logp, O):
+    """mean over nodes without any patch overlap (rows and columns) of -log(1 - max P), P = exp(logp)."""
+    dev = logp.device
+    terms = []
+    rows = torch.from_numpy(~(O > 0).any(1)).to(dev)
+    cols = torch.from_numpy(~(O > 0).any(0)).to(dev)
+    if bool(rows.any()):
+        terms.append(logp[rows].max(1).values)
+    if bool(cols.any()):
+        terms.append(logp[:, cols].max(0).values)
+    if not terms:
+        return logp.sum() * 0.0
+    pmax = torch.exp(torch.cat(terms)).clamp(max=1.0 - 1e-6)
+    return -torch.log1p(-pmax).mean()
+
+
+def pair_overlap(O: np.ndarray) -> float:
+    """Share of source nodes whose patch overlaps any target patch."""
+    return float((O > 0).any(1).mean()) if O.size else 0.0
 
 
 def fine_infonce(delta_a, delta_b, fine, tau):
@@ -172,6 +206,9 @@ def compute(out, sample, model_cfg, cfg=None):
     if cfg["coarse"] != "none" and cfg["w_coarse"] > 0:
         fn = coarse_circle if cfg["coarse"] == "circle" else coarse_dual_softmax
         lc, info = fn(phi_s, phi_t, sample.overlap, cfg)
+        if cfg["lowov_power"] > 0:
+            ov = max(pair_overlap(sample.overlap), 1e-3)
+            lc = lc * min(max((cfg["lowov_ref"] / ov) ** cfg["lowov_power"], 1.0), cfg["lowov_max"])
         total = total + cfg["w_coarse"] * lc
         logs["loss_coarse"] = float(lc.detach())
         logs.update(info)
@@ -197,6 +234,7 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
     """Quick matching quality on one pair (all ground truth from sample.T):
     - coarse_ir: inlier ratio of the v1 coarse candidates (row argmax U column argmax of phi_s phi_t^T), inlier =
       |T m_a - m_b| < 1.5 v_minor; coarse_ir_ov: inlier = GT patch overlap > 0.
+    - coarse_ir_top: the same inlier test on the 128 pairs of highest dual-softmax probability (coarse_topk).
     - fine_ir: inlier ratio (< 2 v0) of the mutual-NN delta matches inside those candidate node pairs (spec 7.3).
     - dense_ir: inlier ratio (< 2 v0) of global mutual-NN delta matches between all level-1 points."""
     m = model_cfg["minor_level"]
@@ -214,6 +252,13 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
     res = {"coarse_ir": float(np.mean(dist < 1.5 * C.voxel(model_cfg, m))),
            "coarse_ir_ov": float(np.mean(sample.overlap[pairs[:, 0], pairs[:, 1]] > 0)),
            "coarse_n": float(len(pairs))}
+    # the 128 pairs of highest dual-softmax probability (the engine's learned.coarse_topk ranking, temperature 0.1)
+    St = torch.from_numpy(S).double() / 0.1
+    lp = (torch.log_softmax(St, 1) + torch.log_softmax(St, 0)).flatten()
+    top = torch.topk(lp, min(128, lp.numel())).indices.numpy()
+    ti, tj = top // S.shape[1], top % S.shape[1]
+    dist_top = np.linalg.norm(Ms_t[ti] - Mt[tj], axis=1)
+    res["coarse_ir_top"] = float(np.mean(dist_top < 1.5 * C.voxel(model_cfg, m)))
     # fine matches inside candidate pairs
     ds, dt = out["src"]["delta"].cpu().numpy(), out["tgt"]["delta"].cpu().numpy()
     ps, pt = sample.src.points[1], sample.tgt.points[1]

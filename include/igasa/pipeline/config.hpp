@@ -123,7 +123,12 @@ struct RegistrationConfig {
 };
 
 /// @brief Reads a YAML file over the defaults; unknown keys and wrong types throw ConfigError naming the key.
-RegistrationConfig load_config(const std::string& yaml_path);
+/// A bare name that is not a file in the working directory names a shipped preset (shipped_config_path):
+/// "object", "indoor_rgbd", "outdoor_lidar".
+RegistrationConfig load_config(const std::string& yaml_path_or_preset);
+/// @brief Path of the shipped preset @p name (".yaml" added when missing): $IGASA_CONFIG_DIR, else the installed
+/// share/igasa/config, else the source tree's config/ (the file need not exist).
+std::string shipped_config_path(const std::string& name);
 /// @brief Parses YAML text over @p base (same rules as load_config).
 RegistrationConfig parse_config(const std::string& yaml_text, const RegistrationConfig& base = {});
 /// @brief The effective configuration as YAML text (every key, with its value).
