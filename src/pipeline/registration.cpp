@@ -312,19 +312,26 @@ std::shared_ptr<const PreparedInput> Pipeline::prepare(const Cloud& cloud_units)
   out->timings.add("prepare", seconds_since(t0));
   // One source that cannot describe the cloud fails the whole input only when it is the only source: in hybrid
   // mode the others still register it (e.g. the network's memory cap on a large scan, FPFH unaffected).
-  std::size_t failed = 0;
-  for (const auto& src : sources_) {
+  // With hybrid_fallback the sources after the first are described only when the first one's pose is not valid.
+  std::size_t failed = 0, deferred = 0;
+  for (std::size_t k = 0; k < sources_.size(); ++k) {
     std::shared_ptr<const Descriptors> d;
-    auto why = source_stage(src->name(), "features", [&] { d = src->describe(pc, cfg_, out->timings); });
+    std::pair<FailureReason, std::string> why{FailureReason::None, ""};
+    const bool defer = k > 0 && fallback();
+    if (!defer)
+      why = source_stage(sources_[k]->name(), "features", [&] { d = sources_[k]->describe(pc, cfg_, out->timings); });
     out->desc.push_back(std::move(d));
+    out->deferred.push_back(defer);
     if (why.first != FailureReason::None) ++failed;
+    deferred += defer;
     out->desc_failure.push_back(std::move(why));
   }
-  if (failed == sources_.size()) {
+  if (failed == sources_.size() - deferred && deferred == 0) {
     pc.reason = out->desc_failure.front().first;
     pc.message = out->desc_failure.front().second;
     out->desc.clear();
     out->desc_failure.clear();
+    out->deferred.clear();
   }
   return out;
 }
@@ -371,38 +378,48 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     return finish(FailureReason::ModelError, "inputs were prepared by a different pipeline");
 
   // Putative matches of each source; a source that fails is out of the choice (hybrid) or fails the call (alone).
-  std::vector<PointMatches> per_source(sources_.size());
-  std::vector<std::pair<FailureReason, std::string>> failure(sources_.size(), {FailureReason::None, ""});
-  for (std::size_t k = 0; k < sources_.size(); ++k) {
-    if (!S.desc[k] || !T.desc[k]) {
-      const auto& f = !S.desc[k] ? S.desc_failure[k] : T.desc_failure[k];
-      failure[k] = {f.first, (!S.desc[k] ? "source: " : "target: ") + f.second};
-      continue;
-    }
-    failure[k] = source_stage(sources_[k]->name(), "matching", [&] {
-      per_source[k] = sources_[k]->match(src, *S.desc[k], tgt, *T.desc[k], cfg_, r.timings);
-    });
-  }
-  std::size_t working = 0;
-  for (const auto& f : failure) working += f.first == FailureReason::None;
-  if (working == 0) return finish(failure.front().first, failure.front().second);
   // Each source's matches go through the whole back end on their own; with several sources (hybrid) the pose is
   // chosen as: a valid result over an invalid one; of two valid ones the larger geometric overlap; of invalid
   // ones the first source's (the learned one: on the gate's pairs neither overlap nor the support among all
   // candidates told the right pose of two invalid ones better than that).
   // Pooling the candidate sets instead lets the larger, noisier set (FPFH's 5000 against ~1000 learned matches
   // at a few % inliers) outvote the better one in the seeding stage; choosing keeps the better of the two.
+  // hybrid_fallback stops after the first valid result: the later sources run only when it is not valid.
   std::vector<RegistrationResult> tried(sources_.size(), r);
+  std::vector<bool> ran(sources_.size(), false);
   std::size_t best = sources_.size();
   for (std::size_t k = 0; k < sources_.size(); ++k) {
+    if (best < sources_.size() && tried[best].valid && fallback()) break;
     tried[k].source = sources_[k]->name();
-    if (failure[k].first != FailureReason::None) {
-      tried[k].reason = failure[k].first;
-      tried[k].message = failure[k].second;
+    tried[k].timings = Timings{};
+    ran[k] = true;
+    // descriptors: prepared, or (deferred source) described now for this call only
+    std::shared_ptr<const Descriptors> ds = S.desc[k], dt = T.desc[k];
+    std::pair<FailureReason, std::string> why{FailureReason::None, ""};
+    const auto describe_now = [&](const PreparedInput& in, std::shared_ptr<const Descriptors>& d, const char* side) {
+      if (d || why.first != FailureReason::None) return;
+      if (k < in.deferred.size() && in.deferred[k]) {
+        why = source_stage(sources_[k]->name(), "features",
+                           [&] { d = sources_[k]->describe(in.cloud, cfg_, tried[k].timings); });
+      } else {
+        why = in.desc_failure[k];
+      }
+      if (why.first != FailureReason::None) why.second = side + why.second;
+    };
+    describe_now(S, ds, "source: ");
+    describe_now(T, dt, "target: ");
+    if (why.first == FailureReason::None)
+      why = source_stage(sources_[k]->name(), "matching", [&] {
+        tried[k].candidates = sources_[k]->match(src, *ds, tgt, *dt, cfg_, tried[k].timings);
+      });
+    if (why.first != FailureReason::None) {
+      tried[k].reason = why.first;
+      tried[k].message = why.second;
+      tried[k].valid = false;
+      for (const auto& st : tried[k].timings.stages) r.timings.add(st.first, st.second);
       continue;
     }
-    tried[k].timings = Timings{};
-    solve(std::move(per_source[k]), src, tgt, tried[k]);
+    solve(std::move(tried[k].candidates), src, tgt, tried[k]);
     for (const auto& st : tried[k].timings.stages) r.timings.add(st.first, st.second);
     if (best == sources_.size()) {
       best = k;
@@ -412,11 +429,15 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     const auto& b = tried[best];
     if (a.valid != b.valid ? a.valid : a.valid && a.overlap > b.overlap) best = k;
   }
+  if (best == sources_.size()) {  // no source produced matches: the first source's failure
+    for (std::size_t k = 0; k < sources_.size(); ++k)
+      if (ran[k]) return finish(tried[k].reason, tried[k].message);
+  }
   Timings all = r.timings;
   r = std::move(tried[best]);
   r.timings = std::move(all);
   for (std::size_t k = 0; k < tried.size(); ++k)
-    if (k != best)
+    if (k != best && ran[k])
       r.alternatives.push_back({sources_[k]->name(), tried[k].valid, tried[k].reason, tried[k].message,
                                 tried[k].overlap, tried[k].inlier_ratio, tried[k].T_target_source});
   r.timings.total_s = seconds_since(t0);

@@ -105,7 +105,8 @@ TEST(SharedData, ClassicalAndDefaultPathsRegisterTheRealPairsAndValidAgrees) {
       EXPECT_EQ(h.valid, success(h)) << p.dir << ": default path, pose from " << h.source << ": "
                                      << to_string(h.reason) << " " << h.message;
     }
-    EXPECT_EQ(h.alternatives.size(), 1u) << p.dir;
+    // hybrid_fallback: FPFH runs (and is listed) only when the learned pose is not valid
+    EXPECT_EQ(h.alternatives.size(), h.source == "learned" && h.valid ? 0u : 1u) << p.dir;
     learned_chosen += h.source == "learned";
   }
   EXPECT_GT(learned_chosen, 0);

@@ -1,6 +1,7 @@
 // The PCL-free Pipeline with a test correspondence source: back-end behaviour, validation and bad input.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <random>
 
 #include "common/scenes.hpp"
@@ -21,10 +22,12 @@ class OracleSource : public CorrespondenceSource {
       : gt_(gt), outliers_(outlier_frac), name_(std::move(name)), copies_(copies) {}
   std::string name() const override { return name_; }
   std::shared_ptr<const Descriptors> describe(const PreparedCloud&, const RegistrationConfig&, Timings&) const override {
+    ++describes;
     return std::make_shared<Empty>();
   }
   PointMatches match(const PreparedCloud& s, const Descriptors&, const PreparedCloud& t, const Descriptors&,
                      const RegistrationConfig&, Timings&) const override {
+    ++matches;
     PointMatches m;
     std::mt19937 rng(1);
     std::uniform_int_distribution<int> pick(0, static_cast<int>(t.points.size()) - 1);
@@ -45,6 +48,9 @@ class OracleSource : public CorrespondenceSource {
   double outliers_;
   std::string name_;
   int copies_;
+
+ public:
+  mutable std::atomic<int> describes{0}, matches{0};  ///< calls, to see which sources a hybrid call ran
 };
 
 /// A source that fails: in describe() (a model error) or in match() (a memory cap).
@@ -99,6 +105,7 @@ TEST(Pipeline, AllOutliersAreInvalid) {
 
 // Hybrid mode: a source of pure noise with ten times the candidates must not drown a good one (pooled, 15 % true
 // matches would fall to 1.4 %, under min_inlier_ratio); the pose comes from the valid source in either order.
+// (hybrid_fallback off: both sources always run.)
 TEST(Pipeline, SeveralSourcesGiveTheValidOnesPose) {
   Cloud src, tgt;
   Eigen::Isometry3d gt;
@@ -111,7 +118,9 @@ TEST(Pipeline, SeveralSourcesGiveTheValidOnesPose) {
   EXPECT_TRUE(alone.alternatives.empty());
   for (const auto& order : {std::vector<std::shared_ptr<const CorrespondenceSource>>{noise, good},
                             std::vector<std::shared_ptr<const CorrespondenceSource>>{good, noise}}) {
-    const RegistrationResult r = Pipeline(cfg(), order).align(src, tgt);
+    RegistrationConfig both = cfg();
+    both.hybrid_fallback = false;
+    const RegistrationResult r = Pipeline(both, order).align(src, tgt);
     ASSERT_TRUE(r.valid) << r.message;
     EXPECT_EQ(r.source, "good");
     EXPECT_EQ(r.num_candidates, alone.num_candidates);
@@ -120,6 +129,46 @@ TEST(Pipeline, SeveralSourcesGiveTheValidOnesPose) {
     EXPECT_EQ(r.alternatives[0].source, "noise");
     EXPECT_FALSE(r.alternatives[0].valid);
     EXPECT_GT(r.timings.get("consistency"), 0.0);
+  }
+}
+
+// hybrid_fallback (the default): a valid first result ends the call before the second source describes or
+// matches anything; an invalid one runs the second, described then, and the choice is as with both.
+TEST(Pipeline, FallbackRunsTheSecondSourceOnlyWhenTheFirstIsNotValid) {
+  Cloud src, tgt;
+  Eigen::Isometry3d gt;
+  test::room_pair(1, src, tgt, gt);
+  {
+    const auto good = std::make_shared<OracleSource>(gt, 0.85, "good");
+    const auto second = std::make_shared<OracleSource>(gt, 0.85, "second");
+    const Pipeline p(cfg(), {good, second});
+    const RegistrationResult r = p.align(src, tgt);
+    ASSERT_TRUE(r.valid) << r.message;
+    EXPECT_EQ(r.source, "good");
+    EXPECT_TRUE(r.alternatives.empty());
+    EXPECT_EQ(good->describes.load(), 2);
+    EXPECT_EQ(second->describes.load(), 0);
+    EXPECT_EQ(second->matches.load(), 0);
+    // prepared once, aligned twice: the deferred source is still not described
+    const auto ps = p.prepare(src), pt = p.prepare(tgt);
+    EXPECT_TRUE(p.align_prepared(*ps, *pt).valid);
+    EXPECT_EQ(second->describes.load(), 0);
+  }
+  {
+    const auto noise = std::make_shared<OracleSource>(gt, 1.0, "noise", 10);
+    const auto good = std::make_shared<OracleSource>(gt, 0.85, "good");
+    const RegistrationResult r = Pipeline(cfg(), {noise, good}).align(src, tgt);
+    ASSERT_TRUE(r.valid) << r.message;
+    EXPECT_EQ(r.source, "good");
+    ASSERT_EQ(r.alternatives.size(), 1u);
+    EXPECT_EQ(r.alternatives[0].source, "noise");
+    EXPECT_EQ(good->describes.load(), 2);
+    EXPECT_EQ(good->matches.load(), 1);
+    RegistrationConfig both = cfg();
+    both.hybrid_fallback = false;
+    const RegistrationResult rb = Pipeline(both, {noise, good}).align(src, tgt);
+    EXPECT_TRUE(rb.T_target_source.isApprox(r.T_target_source, 1e-12));
+    EXPECT_EQ(rb.reason, r.reason);
   }
 }
 

@@ -108,6 +108,9 @@ struct RegistrationConfig {
   /// run the learned model at voxel_size instead of the voxel stored in the weights: clouds are scaled by
   /// (model voxel / voxel_size) before the network and its matches scaled back (the network is scale-covariant)
   bool allow_geometry_override = false;
+  /// hybrid: run FPFH only when the learned result is not valid (false: always run both and keep the better);
+  /// on every gate pair where the learned pose was valid, running both gave the same success (training/LOG.md)
+  bool hybrid_fallback = true;
   FpfhConfig fpfh;
   LearnedConfig learned;
   ConsistencyConfig consistency;

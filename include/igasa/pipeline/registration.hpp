@@ -54,9 +54,12 @@ class CorrespondenceSource {
 /// @brief A cloud prepared and described by every source of a pipeline (immutable, shareable).
 struct PreparedInput {
   PreparedCloud cloud;                                   ///< voxelized cloud and its checks
-  std::vector<std::shared_ptr<const Descriptors>> desc;  ///< one per source (null: the cloud or that source failed)
+  /// one per source (null: the cloud or that source failed, or the source is deferred)
+  std::vector<std::shared_ptr<const Descriptors>> desc;
   /// one per source when desc is: why that source could not describe the cloud (reason None: it could)
   std::vector<std::pair<FailureReason, std::string>> desc_failure;
+  /// one per source when desc is: not described yet (hybrid_fallback: a fallback source is described on demand)
+  std::vector<bool> deferred;
   Timings timings;                                       ///< time spent preparing and describing
 };
 
@@ -83,6 +86,8 @@ class Pipeline {
   RegistrationResult align_prepared(const PreparedInput& source, const PreparedInput& target) const;
 
  private:
+  /// hybrid with hybrid_fallback: the sources after the first run only when its result is not valid
+  bool fallback() const { return cfg_.hybrid_fallback && sources_.size() > 1; }
   /// Consistency seeding, top-k, IGAR, ICP and validation of one candidate set; fills @p r (pose, counts, reason).
   void solve(PointMatches matches, const PreparedCloud& src, const PreparedCloud& tgt, RegistrationResult& r) const;
 
