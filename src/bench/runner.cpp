@@ -255,16 +255,9 @@ int run_benchmark(const BenchmarkOptions& opt) {
   base.seed = opt.seed;
   base.ransac_iterations = opt.ransac_iterations;
   base.sacia_iterations = opt.sacia_iterations;
-  // Object pairs run what a user runs on object scans (the shipped object preset) unless --config is given.
-  MethodParams object_base = base;
   try {
-    if (!opt.config_path.empty()) {
-      base.igasa = load_config(opt.config_path);
-      object_base.igasa = base.igasa;
-    } else {
-      object_base.igasa = load_config("object");
-    }
-    if (!opt.weights_path.empty()) base.igasa.weights = object_base.igasa.weights = opt.weights_path;
+    if (!opt.config_path.empty()) base.igasa = load_config(opt.config_path);
+    if (!opt.weights_path.empty()) base.igasa.weights = opt.weights_path;
   } catch (const Error& e) {
     std::fprintf(stderr, "igasa_benchmark: config error: %s\n", e.what());
     return 2;
@@ -284,6 +277,18 @@ int run_benchmark(const BenchmarkOptions& opt) {
   if (pairs.empty()) {
     std::fprintf(stderr, "igasa_benchmark: no pairs found in the data folder(s)\n");
     return 2;
+  }
+  // Object pairs run what a user runs on object scans (the shipped object preset) unless --config is given.
+  MethodParams object_base = base;
+  if (opt.config_path.empty() &&
+      std::any_of(pairs.begin(), pairs.end(), [](const PairSpec& p) { return p.kind == "object"; })) {
+    try {
+      object_base.igasa = load_config("object");
+    } catch (const Error& e) {
+      std::fprintf(stderr, "igasa_benchmark: config error: %s\n", e.what());
+      return 2;
+    }
+    if (!opt.weights_path.empty()) object_base.igasa.weights = opt.weights_path;
   }
   std::error_code ec;
   fs::create_directories(opt.out_dir, ec);

@@ -312,26 +312,23 @@ std::shared_ptr<const PreparedInput> Pipeline::prepare(const Cloud& cloud_units)
   out->timings.add("prepare", seconds_since(t0));
   // One source that cannot describe the cloud fails the whole input only when it is the only source: in hybrid
   // mode the others still register it (e.g. the network's memory cap on a large scan, FPFH unaffected).
-  // With hybrid_fallback the sources after the first are described only when the first one's pose is not valid.
-  std::size_t failed = 0, deferred = 0;
+  // With hybrid_fallback the sources after the first are left undescribed (null, reason None) until the first
+  // one's pose is not valid; a deferred source may still describe the cloud, so the input has not failed.
+  std::size_t failed = 0;
   for (std::size_t k = 0; k < sources_.size(); ++k) {
     std::shared_ptr<const Descriptors> d;
     std::pair<FailureReason, std::string> why{FailureReason::None, ""};
-    const bool defer = k > 0 && fallback();
-    if (!defer)
+    if (k == 0 || !fallback())
       why = source_stage(sources_[k]->name(), "features", [&] { d = sources_[k]->describe(pc, cfg_, out->timings); });
     out->desc.push_back(std::move(d));
-    out->deferred.push_back(defer);
     if (why.first != FailureReason::None) ++failed;
-    deferred += defer;
     out->desc_failure.push_back(std::move(why));
   }
-  if (failed == sources_.size() - deferred && deferred == 0) {
+  if (failed == sources_.size()) {
     pc.reason = out->desc_failure.front().first;
     pc.message = out->desc_failure.front().second;
     out->desc.clear();
     out->desc_failure.clear();
-    out->deferred.clear();
   }
   return out;
 }
@@ -386,28 +383,27 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   // at a few % inliers) outvote the better one in the seeding stage; choosing keeps the better of the two.
   // hybrid_fallback stops after the first valid result: the later sources run only when it is not valid.
   std::vector<RegistrationResult> tried(sources_.size(), r);
-  std::vector<bool> ran(sources_.size(), false);
-  std::size_t best = sources_.size();
+  std::size_t best = sources_.size(), run = 0;  // sources [0, run) ran
   for (std::size_t k = 0; k < sources_.size(); ++k) {
     if (best < sources_.size() && tried[best].valid && fallback()) break;
+    run = k + 1;
     tried[k].source = sources_[k]->name();
     tried[k].timings = Timings{};
-    ran[k] = true;
-    // descriptors: prepared, or (deferred source) described now for this call only
+    // descriptors: prepared, or (a deferred source: null with reason None) described now for this call only
     std::shared_ptr<const Descriptors> ds = S.desc[k], dt = T.desc[k];
     std::pair<FailureReason, std::string> why{FailureReason::None, ""};
     const auto describe_now = [&](const PreparedInput& in, std::shared_ptr<const Descriptors>& d, const char* side) {
       if (d || why.first != FailureReason::None) return;
-      if (k < in.deferred.size() && in.deferred[k]) {
+      why = in.desc_failure[k];
+      if (why.first == FailureReason::None)
         why = source_stage(sources_[k]->name(), "features",
                            [&] { d = sources_[k]->describe(in.cloud, cfg_, tried[k].timings); });
-      } else {
-        why = in.desc_failure[k];
-      }
       if (why.first != FailureReason::None) why.second = side + why.second;
     };
     describe_now(S, ds, "source: ");
     describe_now(T, dt, "target: ");
+    if (why.first == FailureReason::None && (!ds || !dt))
+      why = {FailureReason::ModelError, sources_[k]->name() + " gave no descriptors"};
     if (why.first == FailureReason::None)
       why = source_stage(sources_[k]->name(), "matching", [&] {
         tried[k].candidates = sources_[k]->match(src, *ds, tgt, *dt, cfg_, tried[k].timings);
@@ -415,12 +411,11 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     if (why.first != FailureReason::None) {
       tried[k].reason = why.first;
       tried[k].message = why.second;
-      tried[k].valid = false;
-      for (const auto& st : tried[k].timings.stages) r.timings.add(st.first, st.second);
-      continue;
+    } else {
+      solve(std::move(tried[k].candidates), src, tgt, tried[k]);
     }
-    solve(std::move(tried[k].candidates), src, tgt, tried[k]);
     for (const auto& st : tried[k].timings.stages) r.timings.add(st.first, st.second);
+    if (why.first != FailureReason::None) continue;
     if (best == sources_.size()) {
       best = k;
       continue;
@@ -429,15 +424,13 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     const auto& b = tried[best];
     if (a.valid != b.valid ? a.valid : a.valid && a.overlap > b.overlap) best = k;
   }
-  if (best == sources_.size()) {  // no source produced matches: the first source's failure
-    for (std::size_t k = 0; k < sources_.size(); ++k)
-      if (ran[k]) return finish(tried[k].reason, tried[k].message);
-  }
+  // No source produced matches (none ran to a pose, so all ran): the first source's failure.
+  if (best == sources_.size()) return finish(tried.front().reason, tried.front().message);
   Timings all = r.timings;
   r = std::move(tried[best]);
   r.timings = std::move(all);
-  for (std::size_t k = 0; k < tried.size(); ++k)
-    if (k != best && ran[k])
+  for (std::size_t k = 0; k < run; ++k)
+    if (k != best)
       r.alternatives.push_back({sources_[k]->name(), tried[k].valid, tried[k].reason, tried[k].message,
                                 tried[k].overlap, tried[k].inlier_ratio, tried[k].T_target_source});
   r.timings.total_s = seconds_since(t0);

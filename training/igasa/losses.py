@@ -94,7 +94,7 @@ def coarse_dual_softmax(phi_s, phi_t, O, cfg):
     ww = torch.from_numpy(w[ii, jj].astype(np.float32)).to(dev)
     loss = -(ww * logp[torch.from_numpy(ii).to(dev), torch.from_numpy(jj).to(dev)]).sum() / ww.sum()
     info = {"coarse_pos": int(pos.sum()), "coarse_anchors": int(len(ii))}
-    if cfg.get("ds_unmatched_weight", 0.0) > 0:
+    if cfg["ds_unmatched_weight"] > 0:
         lu = unmatched_penalty(logp, O)
         loss = loss + cfg["ds_unmatched_weight"] * lu
         info["loss_unmatched"] = float(lu.detach())

@@ -54,12 +54,11 @@ class CorrespondenceSource {
 /// @brief A cloud prepared and described by every source of a pipeline (immutable, shareable).
 struct PreparedInput {
   PreparedCloud cloud;                                   ///< voxelized cloud and its checks
-  /// one per source (null: the cloud or that source failed, or the source is deferred)
+  /// one per source (null: the cloud or that source failed, or, with reason None, it is described on demand:
+  /// hybrid_fallback's later sources)
   std::vector<std::shared_ptr<const Descriptors>> desc;
   /// one per source when desc is: why that source could not describe the cloud (reason None: it could)
   std::vector<std::pair<FailureReason, std::string>> desc_failure;
-  /// one per source when desc is: not described yet (hybrid_fallback: a fallback source is described on demand)
-  std::vector<bool> deferred;
   Timings timings;                                       ///< time spent preparing and describing
 };
 
