@@ -38,9 +38,10 @@ int measure(const std::string& dir, double voxel) {
   }
   std::sort(pairs.begin(), pairs.end());
   double n = 0, pts = 0, planar = 0, linear = 0, curv = 0, ex = 0, ey = 0, ez = 0, top = 0, top3 = 0;
+  Eigen::Vector3d pe = Eigen::Vector3d::Zero();
   std::vector<double> hist;
-  std::printf("%-40s %5s %9s %9s %7s %7s %7s %18s %12s\n", "fragment", "", "points", "@voxel", "planar", "linear", "curv",
-              "extent 5-95% (m)", "plane 1 / 3");
+  std::printf("%-40s %5s %9s %9s %7s %7s %7s %18s %18s %12s\n", "fragment", "", "points", "@voxel", "planar", "linear",
+              "curv", "extent 5-95% (m)", "principal (m)", "plane 1 / 3");
   for (const auto& p : pairs) {
     for (const char* side : {"src", "tgt"}) {
       igasa::Cloud c;
@@ -53,9 +54,11 @@ int measure(const std::string& dir, double voxel) {
       double p1 = 0.0, p3 = 0.0;
       for (std::size_t i = 0; i < s.plane_shares.size(); ++i) (i == 0 ? p1 : p3) += s.plane_shares[i];
       p3 += p1;
-      std::printf("%-40s %5s %9zu %9zu %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.3f %5.3f\n",
+      std::printf("%-40s %5s %9zu %9zu %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.2f %5.2f %5.2f %6.3f %5.3f\n",
                   fs::relative(p, dir, ec).string().c_str(), side, s.points, s.points_at_voxel, s.planar_fraction,
-                  s.linear_fraction, s.mean_curvature, s.extent.x(), s.extent.y(), s.extent.z(), p1, p3);
+                  s.linear_fraction, s.mean_curvature, s.extent.x(), s.extent.y(), s.extent.z(),
+                  s.principal_extent.x(), s.principal_extent.y(), s.principal_extent.z(), p1, p3);
+      pe += s.principal_extent.cast<double>();
       top += p1;
       top3 += p3;
       n += 1;
@@ -71,8 +74,9 @@ int measure(const std::string& dir, double voxel) {
     }
   }
   if (n == 0) return 1;
-  std::printf("%-40s %5s %9s %9.0f %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.3f %5.3f\n", "mean", "", "", pts / n,
-              planar / n, linear / n, curv / n, ex / n, ey / n, ez / n, top / n, top3 / n);
+  std::printf("%-40s %5s %9s %9.0f %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.2f %5.2f %5.2f %6.3f %5.3f\n", "mean", "", "",
+              pts / n, planar / n, linear / n, curv / n, ex / n, ey / n, ez / n, pe.x() / n, pe.y() / n, pe.z() / n,
+              top / n, top3 / n);
   std::printf("curvature histogram (%zu bins over [0, 1/3]):", hist.size());
   for (double h : hist) std::printf(" %.4f", h / n);
   std::printf("\n");
@@ -86,7 +90,7 @@ int main(int argc, char** argv) {
                "(<out>/<pair_id>/{src.pcd, tgt.pcd, gt.txt, meta.json})"};
   std::string kind = "indoor", out, rotation, furniture = "auto", attribution, measure_dir;
   int pairs = 0, first = 0, frames = -1, beams = 0, threads = 0, width = 0;
-  double sweep_scale = 1.0, density = 1.0, extent_min = 0.08, extent_max = 0.4;
+  double sweep_scale = 1.0, density = 1.0, wall_detail = 0.0, extent_min = 0.08, extent_max = 0.4;
   std::uint64_t seed = 0;
   double omin = -1, omax = -1, voxel = -1, fragment_voxel = -1;
   bool quiet = false;
@@ -116,6 +120,10 @@ int main(int argc, char** argv) {
                  "multiplies an indoor sweep's camera path (0.2-0.8 m) and turn (10-45 deg); default 1")
       ->check(CLI::Range(0.25, 4.0));
   app.add_option("--density", density, "indoor furniture and clutter counts times this (default 1)")
+      ->check(CLI::Range(0.0, 4.0));
+  app.add_option("--wall-detail", wall_detail,
+                 "indoor architectural detail on the walls (breasts, pillars, sills, radiators, shelves, beams): "
+                 "counts times this (default 0: bare walls)")
       ->check(CLI::Range(0.0, 4.0));
   app.add_option("--width", width, "indoor depth image width (px, 4:3 aspect; default 320)")->check(CLI::Range(16, 1280));
   app.add_option("--beams", beams, "LiDAR beams, 32 or 64 (default: drawn per pair)")->check(CLI::IsMember({0, 32, 64}));
@@ -157,6 +165,7 @@ int main(int argc, char** argv) {
   if (frames > 0) cfg.frames = frames;
   cfg.sweep_scale = sweep_scale;
   cfg.indoor.density = density;
+  cfg.indoor.wall_detail = wall_detail;
   if (width > 0) cfg.camera = DepthCameraParams::kinect(width, width * 3 / 4);
   if (extent_min > extent_max) {
     std::cerr << "igasa_synth: --object-extent (" << extent_min << ") exceeds --object-extent-max (" << extent_max << ")\n";

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "igasa/core/errors.hpp"
+#include "../core/shipped_file.hpp"
 
 namespace igasa {
 
@@ -234,11 +235,7 @@ RegistrationConfig parse_root(const YAML::Node& root, const RegistrationConfig& 
 std::string shipped_config_path(const std::string& name) {
   const bool has_ext = name.size() >= 5 && name.compare(name.size() - 5, 5, ".yaml") == 0;
   const std::string file = has_ext ? name : name + ".yaml";
-  const char* env = std::getenv("IGASA_CONFIG_DIR");
-  if (env && *env) return std::string(env) + "/" + file;
-  const std::string installed = std::string(IGASA_INSTALL_CONFIG_DIR) + "/" + file;
-  if (std::ifstream(installed).good()) return installed;
-  return std::string(IGASA_SOURCE_CONFIG_DIR) + "/" + file;
+  return detail::shipped_file_path("IGASA_CONFIG_DIR", IGASA_INSTALL_CONFIG_DIR, IGASA_SOURCE_CONFIG_DIR, file);
 }
 
 RegistrationConfig load_config(const std::string& yaml_path_or_preset) {

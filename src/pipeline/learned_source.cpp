@@ -6,20 +6,17 @@
 #include <cstdlib>
 #include <map>
 #include <mutex>
-#include <sys/stat.h>
 
 #include "igasa/core/errors.hpp"
 #include "igasa/model/model.hpp"
 #include "../core/parallel.hpp"
+#include "../core/shipped_file.hpp"
 
 namespace igasa {
 
 namespace {
 
-bool file_exists(const std::string& p) {
-  struct stat st {};
-  return stat(p.c_str(), &st) == 0 && S_ISREG(st.st_mode);
-}
+bool file_exists(const std::string& p) { return detail::regular_file_exists(p); }
 
 double since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -295,11 +292,7 @@ class LearnedSource : public CorrespondenceSource {
 // A bare file name (no '/') is looked up like the default file: $IGASA_WEIGHTS_DIR, the installed weights folder,
 // then the source tree's weights/ (so shipped configs can name "igasa_outdoor.safetensors" wherever they run).
 std::string shipped_weights_path(const std::string& name) {
-  const char* env = std::getenv("IGASA_WEIGHTS_DIR");
-  if (env && *env) return std::string(env) + "/" + name;
-  const std::string installed = std::string(IGASA_INSTALL_WEIGHTS_DIR) + "/" + name;
-  if (file_exists(installed)) return installed;
-  return std::string(IGASA_SOURCE_WEIGHTS_DIR) + "/" + name;
+  return detail::shipped_file_path("IGASA_WEIGHTS_DIR", IGASA_INSTALL_WEIGHTS_DIR, IGASA_SOURCE_WEIGHTS_DIR, name);
 }
 
 std::string default_weights_path(double voxel_size) {

@@ -314,6 +314,7 @@ nlohmann::ordered_json scene_json(const Scene& s) {
     j["windows"] = s.windows;
     j["furniture_items"] = s.furniture;
     j["clutter_items"] = s.clutter;
+    if (s.details > 0) j["wall_details"] = s.details;
   } else {
     j["buildings"] = s.buildings;
     j["trees"] = s.trees;
@@ -554,6 +555,7 @@ Pair Generator::indoor(int index) const {
   meta["scene"] = scene_json(*best.scene);
   meta["scene"]["room_type"] = best.scene->type;
   meta["scene"]["furniture_density"] = cfg_.indoor.density;
+  if (cfg_.indoor.wall_detail > 0.0) meta["scene"]["wall_detail"] = cfg_.indoor.wall_detail;
   const DepthCameraParams& c = cfg_.camera;
   meta["sensor"] = {{"model", "depth camera (Kinect-like)"},
                     {"width", c.width},

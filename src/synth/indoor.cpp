@@ -203,6 +203,7 @@ class RoomBuilder {
   std::array<Wall, 4> walls_;
   std::vector<Placed> placed_;
   std::vector<Eigen::AlignedBox3f> keepout_;
+  std::vector<Eigen::AlignedBox3f> details_;  // architectural detail boxes (also in keepout_)
   TriMesh prim_;  // shell + primitive items, one BVH
 
   float rf(float a, float b) { return static_cast<float>(rng_.uniform(a, b)); }
@@ -262,6 +263,13 @@ class RoomBuilder {
     if (check_keepout)
       for (const auto& k : keepout_)
         if (boxes_overlap(b, k)) return false;
+    return true;
+  }
+
+  /// True when @p b clears every architectural detail (for placements that skip the door zones).
+  bool clear_of_details(const Eigen::AlignedBox3f& b) const {
+    for (const auto& d : details_)
+      if (boxes_overlap(b, d)) return false;
     return true;
   }
 
@@ -383,7 +391,8 @@ class RoomBuilder {
         const Eigen::Vector2f c = s.c + R * Eigen::Vector2f(rf(-mx, mx), rf(-my, my));
         const float yaw = rf(-kPi, kPi);
         const float z0 = s.z0 + top_of(s.prop);
-        if (free(footprint_box(c, yaw, p.w, p.d, z0, p.h), static_cast<int>(si), false)) {
+        const Eigen::AlignedBox3f b = footprint_box(c, yaw, p.w, p.d, z0, p.h);
+        if (free(b, static_cast<int>(si), false) && clear_of_details(b)) {
           commit(p, c, yaw, z0, true);
           break;
         }
@@ -401,6 +410,14 @@ class RoomBuilder {
 
   void recipe();
   void kitchen_run();
+  void wall_details(double amount);
+  /// Box spanning [s0, s1] along wall k, [o0, o1] inward from it and [z0, z1] in height, in room coordinates.
+  Eigen::AlignedBox3f wall_box(int k, float s0, float s1, float o0, float o1, float z0, float z1) const {
+    const Wall& w = walls_[static_cast<std::size_t>(k)];
+    const Eigen::Vector2f p = w.a + s0 * w.t + o0 * w.n, q = w.a + s1 * w.t + o1 * w.n;
+    return Eigen::AlignedBox3f(Eigen::Vector3f(std::min(p.x(), q.x()), std::min(p.y(), q.y()), z0),
+                               Eigen::Vector3f(std::max(p.x(), q.x()), std::max(p.y(), q.y()), z1));
+  }
   void make_shell(TriMesh& m, bool ceiling, float thickness);
   void emit();
 };
@@ -566,7 +583,8 @@ void RoomBuilder::recipe() {
   if (scene_.ceiling && count(0, 1) && sample(C::CeilingLamp, p, [&](const FurnitureItem& it) { return it.height < 0.8f; })) {
     p.elevation = hc_ - p.h - 0.005f;
     const Eigen::Vector2f c(0.5f * lx_ + rf(-0.3f, 0.3f), 0.5f * ly_ + rf(-0.3f, 0.3f));
-    if (free(footprint_box(c, 0.f, p.w, p.d, p.elevation, p.h), -1, false)) commit(p, c, 0.f, p.elevation);
+    const Eigen::AlignedBox3f b = footprint_box(c, 0.f, p.w, p.d, p.elevation, p.h);
+    if (free(b, -1, false) && clear_of_details(b)) commit(p, c, 0.f, p.elevation);  // a beam, not a door zone
   }
 }
 
@@ -692,12 +710,102 @@ void RoomBuilder::build(const IndoorOptions& opt) {
   const int windows = type_ == RoomType::Bathroom ? rng_.uniform_int(0, 1) : rng_.uniform_int(0, 2);
   for (int i = 0; i < windows; ++i) add_opening(false);
 
+  if (opt.wall_detail > 0.0) wall_details(opt.wall_detail);  // before the furniture, which must clear them
   recipe();
   make_shell(prim_, scene_.ceiling, rf(0.1f, 0.2f));
   emit();
 }
 
+void RoomBuilder::wall_details(double amount) {
+  // Counts scale with `amount` like count() scales with the density (an expected value, not a cap).
+  auto n_of = [&](double mean) { return static_cast<int>(std::floor(mean * amount + rng_.uniform())); };
+  auto clear = [&](const Eigen::AlignedBox3f& b) {
+    for (const auto& k : keepout_)
+      if (boxes_overlap(b, k, 0.02f)) return false;
+    return true;
+  };
+  auto add = [&](const Eigen::AlignedBox3f& b) {
+    add_box(prim_, b.min(), b.max(), Surface::Matte, b.min().z() > 0.f);
+    keepout_.push_back(b);
+    details_.push_back(b);
+    ++scene_.details;
+  };
+  auto pick_wall = [&]() {
+    std::vector<double> wl;
+    for (const auto& w : walls_) wl.push_back(w.len);
+    return static_cast<int>(rng_.pick_weighted(wl));
+  };
+  // Chimney breasts and pillars: floor to ceiling, they split a wall into several planes.
+  for (int i = n_of(0.8); i > 0; --i)
+    for (int attempt = 0; attempt < 10; ++attempt) {
+      const int k = pick_wall();
+      const float len = walls_[static_cast<std::size_t>(k)].len;
+      const float w = rf(0.3f, std::min(1.8f, 0.5f * len)), d = rf(0.1f, 0.6f);
+      const float s0 = rf(0.f, len - w);
+      if (!clears_openings(k, s0, s0 + w, 0.f, hc_)) continue;
+      const Eigen::AlignedBox3f b = wall_box(k, s0, s0 + w, 0.f, d, 0.f, hc_);
+      if (!clear(b)) continue;
+      add(b);
+      break;
+    }
+  // Under each window: a sill (most windows) and a radiator (often).
+  for (int k = 0; k < 4; ++k)
+    for (const auto& o : walls_[static_cast<std::size_t>(k)].openings) {
+      if (o.v0 <= 0.f) continue;  // a door
+      if (rng_.chance(std::min(1.0, 0.7 * amount))) {
+        const Eigen::AlignedBox3f b =
+            wall_box(k, o.u0 - 0.05f, o.u1 + 0.05f, 0.f, rf(0.04f, 0.25f), o.v0 - rf(0.02f, 0.04f), o.v0);
+        if (clear(b)) add(b);
+      }
+      if (rng_.chance(std::min(1.0, 0.6 * amount))) {
+        const float w = (o.u1 - o.u0) * rf(0.6f, 1.0f), s0 = 0.5f * (o.u0 + o.u1 - w), z0 = rf(0.08f, 0.2f);
+        const float z1 = std::min(o.v0 - 0.08f, z0 + rf(0.4f, 0.7f));
+        if (z1 > z0 + 0.2f) {
+          const float g = rf(0.03f, 0.06f);
+          const Eigen::AlignedBox3f b = wall_box(k, s0, s0 + w, g, g + rf(0.05f, 0.12f), z0, z1);
+          if (clear(b)) add(b);
+        }
+      }
+    }
+  // Wall shelves (one to three boards above each other) and wall cabinets.
+  for (int i = n_of(1.2); i > 0; --i)
+    for (int attempt = 0; attempt < 10; ++attempt) {
+      const int k = pick_wall();
+      const float len = walls_[static_cast<std::size_t>(k)].len;
+      const bool cabinet = rng_.chance(0.35);
+      const float w = rf(0.5f, std::min(1.5f, len - 0.2f));
+      if (w < 0.3f) break;
+      const float s0 = rf(0.1f, len - w - 0.1f);
+      if (cabinet) {
+        const float z0 = rf(1.4f, 1.8f), z1 = std::min(hc_ - 0.05f, z0 + rf(0.4f, 0.8f));
+        if (z1 < z0 + 0.3f || !clears_openings(k, s0, s0 + w, z0, z1)) continue;
+        const Eigen::AlignedBox3f b = wall_box(k, s0, s0 + w, 0.f, rf(0.28f, 0.4f), z0, z1);
+        if (!clear(b)) continue;
+        add(b);
+      } else {
+        const int boards = rng_.uniform_int(1, 3);
+        const float z0 = rf(0.9f, 1.8f), gap = rf(0.25f, 0.4f), d = rf(0.16f, 0.3f), t = rf(0.02f, 0.04f);
+        const float top = z0 + (boards - 1) * gap + t;
+        if (top > hc_ - 0.1f || !clears_openings(k, s0, s0 + w, z0, top)) continue;
+        const Eigen::AlignedBox3f all = wall_box(k, s0, s0 + w, 0.f, d, z0, top);
+        if (!clear(all)) continue;
+        for (int j = 0; j < boards; ++j) add(wall_box(k, s0, s0 + w, 0.f, d, z0 + j * gap, z0 + j * gap + t));
+      }
+      break;
+    }
+  // A ceiling beam or bulkhead across the room.
+  if (scene_.ceiling && rng_.chance(std::min(1.0, 0.3 * amount))) {
+    const bool along_x = rng_.chance(0.5);
+    const float w = rf(0.2f, 0.5f), d = std::min(rf(0.15f, 0.4f), hc_ - 2.15f);  // above door heads (2.1 m)
+    const float c = along_x ? rf(0.3f, ly_ - 0.3f - w) : rf(0.3f, lx_ - 0.3f - w);
+    const Eigen::AlignedBox3f b = along_x ? Eigen::AlignedBox3f(Eigen::Vector3f(0.f, c, hc_ - d), Eigen::Vector3f(lx_, c + w, hc_))
+                                          : Eigen::AlignedBox3f(Eigen::Vector3f(c, 0.f, hc_ - d), Eigen::Vector3f(c + w, ly_, hc_));
+    add(b);
+  }
+}
+
 void RoomBuilder::emit() {
+  for (const auto& b : details_) scene_.obstacles.push_back(b);
   for (const auto& q : placed_) {
     bool done = false;
     if (q.prop.item >= 0 && lib_) {

@@ -24,6 +24,24 @@ RealismStats realism_stats(const Cloud& cloud, double voxel, double radius, int 
     std::sort(c.begin(), c.end());
     s.extent[d] = c[c.size() * 95 / 100] - c[c.size() * 5 / 100];
   }
+  {
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const auto& p : v) mean += p.cast<double>();
+    mean /= static_cast<double>(v.size());
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (const auto& p : v) {
+      const Eigen::Vector3d q = p.cast<double>() - mean;
+      cov += q * q.transpose();
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+    for (int d = 0; d < 3; ++d) {
+      const Eigen::Vector3d axis = es.eigenvectors().col(2 - d);  // eigenvalues ascend: largest axis first
+      std::vector<double> c(v.size());
+      for (std::size_t i = 0; i < v.size(); ++i) c[i] = axis.dot(v[i].cast<double>() - mean);
+      std::sort(c.begin(), c.end());
+      s.principal_extent[d] = static_cast<float>(c[c.size() * 95 / 100] - c[c.size() * 5 / 100]);
+    }
+  }
   const KdTree tree(v);
   const long n = static_cast<long>(v.size());
   std::vector<float> planarity(v.size(), -1.f), linearity(v.size(), -1.f), curvature(v.size(), -1.f);

@@ -219,6 +219,39 @@ TEST(Generator, FurnitureDensityScalesTheItemsPlaced) {
   EXPECT_GT(items[1], items[0] * 3 / 2) << items[0] << " vs " << items[1];
 }
 
+TEST(Generator, WallDetailAddsClearArchitectureOnlyWhenAsked) {
+  // Rooms of 8 seeds without and with wall detail: none at 0 (the bare shell, as before the option), details at 2,
+  // inside the room, and no furniture item intersecting one (the details are placed first, the furniture clears them).
+  int with_details = 0, total = 0;
+  for (std::uint64_t seed = 0; seed < 8; ++seed) {
+    IndoorOptions bare, rich;
+    rich.wall_detail = 2.0;
+    Rng r0(seed), r1(seed);
+    const Scene a = build_indoor_scene(r0, nullptr, bare), b = build_indoor_scene(r1, nullptr, rich);
+    EXPECT_EQ(a.details, 0);
+    ASSERT_LE(static_cast<std::size_t>(b.details), b.obstacles.size());
+    with_details += b.details > 0;
+    total += b.details;
+    const Eigen::AlignedBox3f room(Eigen::Vector3f(-1e-3f, -1e-3f, -1e-3f), b.size.cast<float>() + Eigen::Vector3f::Constant(1e-3f));
+    for (int i = 0; i < b.details; ++i) {
+      const auto& d = b.obstacles[static_cast<std::size_t>(i)];
+      EXPECT_TRUE(room.contains(d)) << "seed " << seed << " detail " << i;
+      for (std::size_t j = static_cast<std::size_t>(b.details); j < b.obstacles.size(); ++j) {
+        const Eigen::AlignedBox3f o = b.obstacles[j];
+        const bool apart = (o.min().array() >= d.max().array() - 0.006f).any() || (d.min().array() >= o.max().array() - 0.006f).any();
+        EXPECT_TRUE(apart) << "seed " << seed << ": item " << j << " intersects detail " << i;
+      }
+    }
+  }
+  EXPECT_GE(with_details, 7);
+  EXPECT_GE(total, 8 * 3);
+  GeneratorConfig c = small_indoor(5);
+  c.indoor.wall_detail = 1.5;
+  const nlohmann::json m = nlohmann::json::parse(Generator(c, nullptr).generate(0).meta_json);
+  EXPECT_EQ(m["scene"]["wall_detail"].get<double>(), 1.5);
+  EXPECT_GT(m["scene"]["wall_details"].get<int>(), 0);
+}
+
 TEST(Generator, ReposeBookkeepingAcrossRotationModes) {
   GeneratorConfig c = small_indoor(8);
   c.rotation = RotationMode::None;
@@ -362,6 +395,27 @@ TEST(Stats, PlanarityOfPlaneAndNoise) {
   EXPECT_GT(sn.mean_curvature, 0.1);
   EXPECT_GT(histogram_distance(sp.curvature_hist, sn.curvature_hist), 0.8);
   EXPECT_DOUBLE_EQ(histogram_distance(sp.curvature_hist, sp.curvature_hist), 0.0);
+}
+
+TEST(Stats, PrincipalExtentDoesNotDependOnTheFrame) {
+  // A filled 2.0 x 1.0 x 0.4 m slab: its axis extents follow the frame it is stored in, its principal extents
+  // do not (5-95 % of a uniform side of length L is 0.9 L).
+  Cloud slab, turned;
+  igasa::synth::Rng rng(3);
+  for (int i = 0; i < 20000; ++i)
+    slab.emplace_back(static_cast<float>(rng.uniform(0, 2.0)), static_cast<float>(rng.uniform(0, 1.0)),
+                      static_cast<float>(rng.uniform(0, 0.4)));
+  const Eigen::Matrix3f R =
+      (Eigen::AngleAxisf(0.3f, Eigen::Vector3f(1, 2, 3).normalized()) * Eigen::AngleAxisf(1.5708f, Eigen::Vector3f::UnitY()))
+          .toRotationMatrix();  // the long side stood up, then turned a little about an oblique axis
+  for (const auto& p : slab) turned.push_back(R * p + Eigen::Vector3f(5, -3, 1));
+  const RealismStats a = realism_stats(slab, 0.02), b = realism_stats(turned, 0.02);
+  EXPECT_NEAR(a.principal_extent.x(), 1.8, 0.06);
+  EXPECT_NEAR(a.principal_extent.y(), 0.9, 0.06);
+  EXPECT_NEAR(a.principal_extent.z(), 0.36, 0.06);
+  EXPECT_NEAR(a.extent.x(), 1.8, 0.06);
+  for (int d = 0; d < 3; ++d) EXPECT_NEAR(a.principal_extent[d], b.principal_extent[d], 0.06) << d;
+  EXPECT_GT(b.extent.z(), 1.0);  // the frame-bound measure follows the rotation: z is now near the long side
 }
 
 // ----- Furniture meshes (the Debian package sweethome3d-furniture); skipped when absent or without libzip. -----

@@ -51,6 +51,7 @@ struct Scene {
   int windows = 0;                     ///< window openings
   int furniture = 0;                   ///< placed furniture items (meshes or primitives, clutter excluded)
   int clutter = 0;                     ///< placed small objects (on surfaces or the floor)
+  int details = 0;                     ///< architectural details on the shell (IndoorOptions::wall_detail)
   int primitives = 0;                  ///< placed items built from boxes and cylinders
   int buildings = 0;                   ///< outdoor buildings
   int trees = 0;                       ///< outdoor trees and bushes
@@ -68,6 +69,10 @@ struct IndoorOptions {
   double sparse_probability = 0.10;  ///< share of rooms furnished at about half density (randomisation tail)
   double boxes_probability = 0.05;   ///< share of rooms furnished with primitives even when meshes exist
   double density = 1.0;              ///< multiplies every furniture and clutter count (placement still needs room)
+  /// Architectural detail on the shell (chimney breasts and pillars, radiators and sills under windows, wall
+  /// shelves and wall cabinets, ceiling beams): their counts times this; 0 = bare walls. Real rooms rarely have a
+  /// bare wall, and bare walls make one plane hold far more of a fragment than in 3DMatch (0.35-0.45 vs 0.23-0.30).
+  double wall_detail = 0.0;
 };
 
 /// @brief Builds a furnished room from @p rng; uses catalogue meshes from @p lib when not null, else primitives.

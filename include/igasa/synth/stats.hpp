@@ -15,7 +15,10 @@ namespace igasa::synth {
 struct RealismStats {
   std::size_t points = 0;           ///< input points
   std::size_t points_at_voxel = 0;  ///< points after the voxel grid
-  Eigen::Vector3f extent = Eigen::Vector3f::Zero();  ///< 5-95 % percentile extent per axis (m)
+  Eigen::Vector3f extent = Eigen::Vector3f::Zero();  ///< 5-95 % percentile extent per axis of the cloud's frame (m)
+  /// 5-95 % percentile extent along the principal axes, largest first (m): unlike `extent` it does not depend on
+  /// the frame the cloud is stored in (3DMatch fragments are in a camera frame, z = depth; ours are upright).
+  Eigen::Vector3f principal_extent = Eigen::Vector3f::Zero();
   double planar_fraction = 0.0;     ///< share of points with planarity (l2 - l3) / l1 > 0.9 (l1 >= l2 >= l3)
   double linear_fraction = 0.0;     ///< share of points with linearity (l1 - l2) / l1 > 0.9
   double mean_curvature = 0.0;      ///< mean surface variation l3 / (l1 + l2 + l3)
