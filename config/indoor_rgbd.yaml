@@ -2,7 +2,7 @@
 # Distances named *_factor are multiples of voxel_size; `igasa_register --dump-config` lists every key.
 units: m
 voxel_size: 0.05        # m; 2.5-5 cm suits room-scale RGB-D scans
-features: hybrid        # fpfh | learned | hybrid (hybrid: both through the back end, the better pose kept)
+features: hybrid        # fpfh | learned | hybrid (hybrid: learned first, FPFH only when that pose is not valid)
 weights: igasa_indoor.safetensors  # a bare name is looked up in the shipped weights folder
 fpfh:
   normal_radius_factor: 2.0

@@ -1,7 +1,7 @@
 # Object scans (turntable or range scans of a single object), coordinates in metres.
 units: m
 voxel_size: 0.005       # m
-features: hybrid        # the object model at this voxel (below) and FPFH; the better pose is kept
+features: hybrid        # the object model at this voxel (below), FPFH only when its pose is not valid
 weights: igasa_object.safetensors  # the room-scale model fine-tuned on synthetic object scans (weights/README.md)
 validation:
   min_inliers: 10

@@ -1,7 +1,7 @@
 # Outdoor spinning-LiDAR scans (KITTI-like), coordinates in metres.
 units: m
 voxel_size: 0.3         # m
-features: hybrid        # fpfh | learned | hybrid (hybrid: both through the back end, the better pose kept)
+features: hybrid        # fpfh | learned | hybrid (hybrid: learned first, FPFH only when that pose is not valid)
 weights: igasa_outdoor.safetensors  # used by learned / hybrid; a bare name is looked up in the shipped weights folder
 fpfh:
   normal_radius_factor: 2.0
