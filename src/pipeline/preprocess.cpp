@@ -74,17 +74,22 @@ Eigen::Vector3f extent(const Cloud& c) {
   return hi - lo;
 }
 
-Eigen::Vector2d pca_flatness(const Cloud& c) {
-  if (c.size() < 3) return Eigen::Vector2d::Zero();
+std::pair<Eigen::Vector3d, Eigen::Matrix3d> centroid_and_scatter(const Cloud& c) {
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  if (c.empty()) return {mean, cov};
   for (const auto& p : c) mean += p.cast<double>();
   mean /= static_cast<double>(c.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
   for (const auto& p : c) {
     const Eigen::Vector3d d = p.cast<double>() - mean;
     cov += d * d.transpose();
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+  return {mean, cov};
+}
+
+Eigen::Vector2d pca_flatness(const Cloud& c) {
+  if (c.size() < 3) return Eigen::Vector2d::Zero();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(centroid_and_scatter(c).second);
   const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);  // ascending
   if (!(ev[2] > 0)) return Eigen::Vector2d::Zero();
   return Eigen::Vector2d(ev[0] / ev[2], ev[1] / ev[2]);

@@ -25,15 +25,8 @@ RealismStats realism_stats(const Cloud& cloud, double voxel, double radius, int 
     s.extent[d] = c[c.size() * 95 / 100] - c[c.size() * 5 / 100];
   }
   {
-    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    for (const auto& p : v) mean += p.cast<double>();
-    mean /= static_cast<double>(v.size());
-    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (const auto& p : v) {
-      const Eigen::Vector3d q = p.cast<double>() - mean;
-      cov += q * q.transpose();
-    }
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+    const auto [mean, scatter] = centroid_and_scatter(v);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(scatter);
     for (int d = 0; d < 3; ++d) {
       const Eigen::Vector3d axis = es.eigenvectors().col(2 - d);  // eigenvalues ascend: largest axis first
       std::vector<double> c(v.size());

@@ -131,6 +131,16 @@ TEST(Flatness, DetectsLinesAndPlanes) {
   EXPECT_GT(pca_flatness(plane)[1], 0.5);
 }
 
+TEST(Flatness, CentroidAndScatterOfFourPoints) {
+  // (+-1, 0, 0) and (0, +-2, 0) about (1, 1, 1): scatter diag(2, 8, 0), no cross terms.
+  const Cloud c{{2.f, 1.f, 1.f}, {0.f, 1.f, 1.f}, {1.f, 3.f, 1.f}, {1.f, -1.f, 1.f}};
+  const auto [mean, scatter] = centroid_and_scatter(c);
+  EXPECT_LT((mean - Eigen::Vector3d(1, 1, 1)).norm(), 1e-12);
+  EXPECT_LT((scatter - Eigen::Vector3d(2, 8, 0).asDiagonal().toDenseMatrix()).norm(), 1e-12);
+  const auto empty = centroid_and_scatter(Cloud());
+  EXPECT_EQ(empty.first.norm() + empty.second.norm(), 0.0);
+}
+
 namespace {
 Eigen::Matrix3d frame(const std::vector<float>& f, std::size_t i) {  // columns e1 e2 e3
   Eigen::Matrix3d R;

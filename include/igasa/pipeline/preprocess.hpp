@@ -5,6 +5,7 @@
 /// The same rules drive training (through the C API in capi.h) and inference, so both see identical points.
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "igasa/core/types.hpp"
@@ -26,6 +27,9 @@ Cloud crop_to_cells(const Cloud& pts, double cell, std::size_t cap);
 
 /// @brief Axis-aligned extent of a cloud (max - min per axis, m); zero for an empty cloud.
 Eigen::Vector3f extent(const Cloud& c);
+
+/// @brief Centroid (m) and scatter matrix sum_i (p_i - mean)(p_i - mean)^T (m^2) of a cloud; zeros when empty.
+std::pair<Eigen::Vector3d, Eigen::Matrix3d> centroid_and_scatter(const Cloud& c);
 
 /// @brief Ratios of the PCA eigenvalues of a cloud, smallest first, normalised by the largest (l0/l2, l1/l2).
 ///        (~0, ~0): a line; (~0, >0): a plane.
