@@ -16,8 +16,6 @@ namespace igasa {
 
 namespace {
 
-bool file_exists(const std::string& p) { return detail::regular_file_exists(p); }
-
 double since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -298,20 +296,21 @@ std::string shipped_weights_path(const std::string& name) {
 std::string default_weights_path(double voxel_size) {
   if (voxel_size >= kOutdoorVoxelSplit) {
     const std::string outdoor = shipped_weights_path("igasa_outdoor.safetensors");
-    if (file_exists(outdoor)) return outdoor;
+    if (detail::regular_file_exists(outdoor)) return outdoor;
   }
   return shipped_weights_path("igasa_indoor.safetensors");
 }
 
 std::string resolve_weights_path(const std::string& configured, double voxel_size) {
   if (configured.empty()) return default_weights_path(voxel_size);
-  if (configured.find('/') == std::string::npos && !file_exists(configured)) return shipped_weights_path(configured);
+  if (configured.find('/') == std::string::npos && !detail::regular_file_exists(configured))
+    return shipped_weights_path(configured);
   return configured;
 }
 
 std::shared_ptr<const CorrespondenceSource> make_learned_source(const RegistrationConfig& cfg) {
   const std::string path = resolve_weights_path(cfg.weights, cfg.voxel_size);
-  if (!file_exists(path))
+  if (!detail::regular_file_exists(path))
     throw WeightsError("weights file '" + path + "' not found (set `weights` / --weights, or IGASA_WEIGHTS_DIR)");
   auto m = shared_model(path);
   const double v0 = m->config().voxel_size;

@@ -293,15 +293,17 @@ class RoomBuilder {
     return static_cast<int>(placed_.size()) - 1;
   }
 
+  /// A wall drawn with probability proportional to its length.
+  int random_wall() {
+    std::vector<double> wl;
+    for (const auto& w : walls_) wl.push_back(w.len);
+    return static_cast<int>(rng_.pick_weighted(wl));
+  }
+
   /// Against wall k (or a random wall when k < 0), back to the wall, at @p s (random when < 0).
   int place_wall(const Prop& p, int k = -1, float s = -1.f, float gap = 0.01f) {
     for (int attempt = 0; attempt < 30; ++attempt) {
-      int wk = k;
-      if (wk < 0) {
-        std::vector<double> wl;
-        for (const auto& w : walls_) wl.push_back(w.len);
-        wk = static_cast<int>(rng_.pick_weighted(wl));
-      }
+      const int wk = k < 0 ? random_wall() : k;
       const Wall& w = walls_[static_cast<std::size_t>(wk)];
       if (w.len < p.w + 0.02f) {
         if (k >= 0) return -1;
@@ -730,15 +732,10 @@ void RoomBuilder::wall_details(double amount) {
     details_.push_back(b);
     ++scene_.details;
   };
-  auto pick_wall = [&]() {
-    std::vector<double> wl;
-    for (const auto& w : walls_) wl.push_back(w.len);
-    return static_cast<int>(rng_.pick_weighted(wl));
-  };
   // Chimney breasts and pillars: floor to ceiling, they split a wall into several planes.
   for (int i = n_of(0.8); i > 0; --i)
     for (int attempt = 0; attempt < 10; ++attempt) {
-      const int k = pick_wall();
+      const int k = random_wall();
       const float len = walls_[static_cast<std::size_t>(k)].len;
       const float w = rf(0.3f, std::min(1.8f, 0.5f * len)), d = rf(0.1f, 0.6f);
       const float s0 = rf(0.f, len - w);
@@ -770,7 +767,7 @@ void RoomBuilder::wall_details(double amount) {
   // Wall shelves (one to three boards above each other) and wall cabinets.
   for (int i = n_of(1.2); i > 0; --i)
     for (int attempt = 0; attempt < 10; ++attempt) {
-      const int k = pick_wall();
+      const int k = random_wall();
       const float len = walls_[static_cast<std::size_t>(k)].len;
       const bool cabinet = rng_.chance(0.35);
       const float w = rf(0.5f, std::min(1.5f, len - 0.2f));
@@ -798,8 +795,9 @@ void RoomBuilder::wall_details(double amount) {
     const bool along_x = rng_.chance(0.5);
     const float w = rf(0.2f, 0.5f), d = std::min(rf(0.15f, 0.4f), hc_ - 2.15f);  // above door heads (2.1 m)
     const float c = along_x ? rf(0.3f, ly_ - 0.3f - w) : rf(0.3f, lx_ - 0.3f - w);
-    const Eigen::AlignedBox3f b = along_x ? Eigen::AlignedBox3f(Eigen::Vector3f(0.f, c, hc_ - d), Eigen::Vector3f(lx_, c + w, hc_))
-                                          : Eigen::AlignedBox3f(Eigen::Vector3f(c, 0.f, hc_ - d), Eigen::Vector3f(c + w, ly_, hc_));
+    const Eigen::AlignedBox3f b =
+        along_x ? Eigen::AlignedBox3f(Eigen::Vector3f(0.f, c, hc_ - d), Eigen::Vector3f(lx_, c + w, hc_))
+                : Eigen::AlignedBox3f(Eigen::Vector3f(c, 0.f, hc_ - d), Eigen::Vector3f(c + w, ly_, hc_));
     add(b);
   }
 }

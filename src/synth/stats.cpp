@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "igasa/pipeline/preprocess.hpp"
 #include "igasa/pipeline/search.hpp"
@@ -18,22 +19,19 @@ RealismStats realism_stats(const Cloud& cloud, double voxel, double radius, int 
   const Cloud v = voxel_downsample(cloud, voxel);
   s.points_at_voxel = v.size();
   if (v.size() < 10) return s;
-  for (int d = 0; d < 3; ++d) {
-    std::vector<float> c(v.size());
-    for (std::size_t i = 0; i < v.size(); ++i) c[i] = v[i][d];
+  // 5-95 % percentile spread of the points' coordinate along a direction (m).
+  const auto spread = [&](const std::function<double(const Eigen::Vector3f&)>& coord) {
+    std::vector<double> c(v.size());
+    for (std::size_t i = 0; i < v.size(); ++i) c[i] = coord(v[i]);
     std::sort(c.begin(), c.end());
-    s.extent[d] = c[c.size() * 95 / 100] - c[c.size() * 5 / 100];
-  }
-  {
-    const auto [mean, scatter] = centroid_and_scatter(v);
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(scatter);
-    for (int d = 0; d < 3; ++d) {
-      const Eigen::Vector3d axis = es.eigenvectors().col(2 - d);  // eigenvalues ascend: largest axis first
-      std::vector<double> c(v.size());
-      for (std::size_t i = 0; i < v.size(); ++i) c[i] = axis.dot(v[i].cast<double>() - mean);
-      std::sort(c.begin(), c.end());
-      s.principal_extent[d] = static_cast<float>(c[c.size() * 95 / 100] - c[c.size() * 5 / 100]);
-    }
+    return static_cast<float>(c[c.size() * 95 / 100] - c[c.size() * 5 / 100]);
+  };
+  const auto [mean, scatter] = centroid_and_scatter(v);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(scatter);
+  for (int d = 0; d < 3; ++d) {
+    s.extent[d] = spread([d](const Eigen::Vector3f& p) { return static_cast<double>(p[d]); });
+    const Eigen::Vector3d axis = es.eigenvectors().col(2 - d);  // eigenvalues ascend: largest axis first
+    s.principal_extent[d] = spread([&](const Eigen::Vector3f& p) { return axis.dot(p.cast<double>() - mean); });
   }
   const KdTree tree(v);
   const long n = static_cast<long>(v.size());
