@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include "common/temp_dir.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <cstdlib>
@@ -17,12 +19,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("igasa_bench_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path fresh_dir(const std::string& name) { return igasa::test::fresh_temp_dir("igasa_bench_", name); }
 
 nlohmann::json read_json(const fs::path& p) {
   std::ifstream f(p);

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import config as C
 from . import preprocess as pp
+from .geometry import rotation_matrix, uniform_so3  # noqa: F401  (D.rotation_matrix, D.uniform_so3)
 
 # ---------------------------------------------------------------------------------------------------------------
 # PCD / PLY / misc readers
@@ -385,22 +386,6 @@ def list_pairs(root: str, kind: str = "auto") -> List[PairRef]:
 
 # ---------------------------------------------------------------------------------------------------------------
 # Augmentation
-
-
-def rotation_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
-    a = np.asarray(axis, dtype=np.float64)
-    a = a / np.linalg.norm(a)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-
-
-def uniform_so3(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 DEFAULT_AUG = {

@@ -21,6 +21,7 @@ import torch.nn.functional as F
 
 from . import config as C
 from . import ext
+from .geometry import uniform_so3
 
 SHADOW_POS = 1e6
 LRELU = 0.1
@@ -94,15 +95,6 @@ def kernel_point_disposition(k: int) -> np.ndarray:
     return np.concatenate([np.zeros((1, 3)), 0.66 * dirs], 0)
 
 
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 class KPConv(nn.Module):
     """KPConv(a -> b; r, s) of spec section 3. `weight` (K, a, b), `bias` (b), `kernel_points` (K, 3) in metres
     (frozen buffer, drawn at construction: the disposition scaled by r, randomly rotated, N(0, 0.01^2) r noise)."""
@@ -111,7 +103,7 @@ class KPConv(nn.Module):
         super().__init__()
         self.cin, self.cout, self.k = cin, cout, k
         self.radius, self.sigma = float(radius), float(sigma)
-        kp = kernel_point_disposition(k) @ random_rotation(rng).T
+        kp = kernel_point_disposition(k) @ uniform_so3(rng).T
         kp = (kp + rng.normal(scale=0.01, size=kp.shape)) * radius
         self.register_buffer("kernel_points", torch.tensor(kp, dtype=torch.float32))
         bound = 1.0 / math.sqrt(cin)
