@@ -58,7 +58,8 @@ for p in "${pools[@]}"; do
   esac
 done
 
-# One line per chunk: pool kind seed first pairs flags; held-out pools first, so a run can start early.
+# One line per chunk: pool kind seed first pairs flags, in the order named (the groups name their held-out pool
+# first, so a run can start before the training pools are complete).
 tasks="$(mktemp)"
 trap 'rm -f "$tasks"' EXIT
 for p in "${want[@]}"; do
