@@ -3,7 +3,8 @@
 # into chunks of --chunk pairs run --jobs at a time (pair i depends only on (seed, i), so a chunked pool is the
 # same as one call). Chunks whose pairs are all present are skipped: rerunning completes an interrupted pool.
 #   training/make_pools.sh [--synth build/apps/igasa_synth] [--jobs 2] [--chunk 50] [--list] POOL...
-#   POOL: a name below, or "indoor" (the scratch_all mix + its held-out pool), "outdoor", "object".
+#   POOL: a name below, or "indoor" (the scratch_all mix + its held-out pool), "lineage" (the three pools the
+#   shipped indoor file's last stage also saw), "outdoor", "object".
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(cd "$here/.." && pwd)"
@@ -18,7 +19,7 @@ while [ $# -gt 0 ]; do
     --jobs) jobs="$2"; shift 2 ;;
     --chunk) chunk="$2"; shift 2 ;;
     --list) list=1; shift ;;
-    -h|--help) sed -n 2,6p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,7p "$0"; exit 0 ;;
     *) pools+=("$1"); shift ;;
   esac
 done
@@ -28,6 +29,10 @@ dense="--sweep-scale 2 --frames 12 --density 2.5 --fragment-voxel 0.02"
 specs="synth_val_lowov|indoor|7171|0|24|--overlap-min 0.10 --overlap-max 0.30 --fragment-voxel 0.02
 synth_train2|indoor|5151|1000|600|--fragment-voxel 0.02
 synth_train3|indoor|8282|2000|500|--overlap-min 0.10 --overlap-max 0.35 --fragment-voxel 0.02
+synth_train4|indoor|8383|3000|300|--overlap-min 0.10 --overlap-max 0.70 --frames 15 --fragment-voxel 0.02
+synth_train5|indoor|8484|4000|300|--overlap-min 0.10 --overlap-max 0.30 --frames 40 --fragment-voxel 0.02
+synth_train6|indoor|8585|5000|250|--overlap-min 0.10 --overlap-max 0.30 --frames 12 --sweep-scale 2 --fragment-voxel 0.02
+synth_train6|indoor|8585|5250|150|--overlap-min 0.30 --overlap-max 0.70 --frames 12 --sweep-scale 2 --fragment-voxel 0.02
 synth_train7|indoor|8686|6000|250|--overlap-min 0.10 --overlap-max 0.35 $dense
 synth_train7|indoor|8686|6250|150|--overlap-min 0.35 --overlap-max 0.70 $dense
 synth_train9|indoor|8787|9000|150|--overlap-min 0.10 --overlap-max 0.35 $dense --rotation none --wall-detail 1.5
@@ -51,6 +56,7 @@ want=()
 for p in "${pools[@]}"; do
   case "$p" in
     indoor) want+=(synth_val_lowov synth_train2 synth_train3 synth_train7 synth_train9) ;;
+    lineage) want+=(synth_train4 synth_train5 synth_train6) ;;
     outdoor) want+=(synth_outdoor synth_outdoor_val synth_outdoor_far synth_outdoor_far_val) ;;
     object) want+=(synth_object synth_object_val synth_object2) ;;
     *) echo "$specs" | cut -d'|' -f1 | grep -qx "$p" || { echo "unknown pool: $p (--list)" >&2; exit 1; }
