@@ -19,11 +19,12 @@ while [ $# -gt 0 ]; do
     --jobs) jobs="$2"; shift 2 ;;
     --chunk) chunk="$2"; shift 2 ;;
     --list) list=1; shift ;;
-    -h|--help) sed -n 2,7p "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d'; exit 0 ;;
     *) pools+=("$1"); shift ;;
   esac
 done
 
+thick="--frames 12 --sweep-scale 2 --fragment-voxel 0.02"
 dense="--sweep-scale 2 --frames 12 --density 2.5 --fragment-voxel 0.02"
 # name | kind | seed | first | pairs | extra flags   (one row per igasa_synth call of the log)
 specs="synth_val_lowov|indoor|7171|0|24|--overlap-min 0.10 --overlap-max 0.30 --fragment-voxel 0.02
@@ -31,8 +32,8 @@ synth_train2|indoor|5151|1000|600|--fragment-voxel 0.02
 synth_train3|indoor|8282|2000|500|--overlap-min 0.10 --overlap-max 0.35 --fragment-voxel 0.02
 synth_train4|indoor|8383|3000|300|--overlap-min 0.10 --overlap-max 0.70 --frames 15 --fragment-voxel 0.02
 synth_train5|indoor|8484|4000|300|--overlap-min 0.10 --overlap-max 0.30 --frames 40 --fragment-voxel 0.02
-synth_train6|indoor|8585|5000|250|--overlap-min 0.10 --overlap-max 0.30 --frames 12 --sweep-scale 2 --fragment-voxel 0.02
-synth_train6|indoor|8585|5250|150|--overlap-min 0.30 --overlap-max 0.70 --frames 12 --sweep-scale 2 --fragment-voxel 0.02
+synth_train6|indoor|8585|5000|250|--overlap-min 0.10 --overlap-max 0.30 $thick
+synth_train6|indoor|8585|5250|150|--overlap-min 0.30 --overlap-max 0.70 $thick
 synth_train7|indoor|8686|6000|250|--overlap-min 0.10 --overlap-max 0.35 $dense
 synth_train7|indoor|8686|6250|150|--overlap-min 0.35 --overlap-max 0.70 $dense
 synth_train9|indoor|8787|9000|150|--overlap-min 0.10 --overlap-max 0.35 $dense --rotation none --wall-detail 1.5
