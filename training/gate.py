@@ -681,6 +681,23 @@ def parse_args(argv=None):
     return ap.parse_args(argv)
 
 
+GATE_HEAD = "## Gate decisions (appended by gate.py --promote)"
+
+
+def add_gate_entry(text: str, entry: str) -> str:
+    """LOG.md text with `entry` (one "- ..." line) as the last line of its "Gate decisions" section, which is
+    created at the end when missing; the sections after it (the log goes on past it) stay where they are."""
+    entry = entry.rstrip("\n") + "\n"
+    start = text.find(GATE_HEAD + "\n")
+    if start < 0:
+        return text.rstrip("\n") + "\n\n" + GATE_HEAD + "\n" + entry
+    end = text.find("\n## ", start + len(GATE_HEAD))
+    if end < 0:
+        return text.rstrip("\n") + "\n" + entry
+    section = text[:end].rstrip("\n") + "\n"
+    return section + entry + "\n" + text[end + 1:]
+
+
 def main(argv=None):
     a = parse_args(argv)
     if a.nice:
@@ -904,11 +921,8 @@ def main(argv=None):
                  f"{fmt_score(decision.get('reference_score'))}; "
                  f"report {show_path(os.path.abspath(a.report)) if a.report else '-'}]\n")
         text = open(a.log_md).read() if os.path.isfile(a.log_md) else "# Training log\n"
-        head = "## Gate decisions (appended by gate.py --promote)"
-        if head not in text:
-            text = text.rstrip("\n") + "\n\n" + head + "\n"
         with open(a.log_md + ".tmp", "w") as f:
-            f.write(text.rstrip("\n") + "\n" + entry)
+            f.write(add_gate_entry(text, entry))
         os.replace(a.log_md + ".tmp", a.log_md)
     log(f"done in {time.time() - t_start:.0f} s: {'WINS' if decision.get('wins') else 'does not win'} "
         f"({decision.get('why')})")
