@@ -18,3 +18,4 @@ validation:
   min_inliers: 10
   min_inlier_ratio: 0.02
   min_uniqueness: 1.5
+  half_turn_below_ratio: 0.0  # half-turn check on contested seedings only: the thin-seeding case is not yet measured outdoors

@@ -107,6 +107,8 @@ const std::vector<std::pair<std::string, Section>>& schema() {
         {"min_information_eigenvalue",
          field(&RegistrationConfig::validation, &ValidationConfig::min_information_eigenvalue)},
         {"verify_half_turns", field(&RegistrationConfig::validation, &ValidationConfig::verify_half_turns)},
+        {"half_turn_below_ratio",
+         field(&RegistrationConfig::validation, &ValidationConfig::half_turn_below_ratio)},
         {"precision_factor", field(&RegistrationConfig::validation, &ValidationConfig::precision_factor)},
         {"min_precision_ratio", field(&RegistrationConfig::validation, &ValidationConfig::min_precision_ratio)},
         {"verify_symmetry", field(&RegistrationConfig::validation, &ValidationConfig::verify_symmetry)},
@@ -176,6 +178,8 @@ void RegistrationConfig::validate() const {
           "validation.min_inlier_ratio must be in [0, 1]");
   require(validation.inlier_factor > 0, "validation.inlier_factor must be > 0");
   require(validation.min_uniqueness >= 1.0, "validation.min_uniqueness must be >= 1");
+  require(validation.half_turn_below_ratio >= 0 && validation.half_turn_below_ratio <= 1,
+          "validation.half_turn_below_ratio must be in [0, 1]");
   require(validation.precision_factor > 0, "validation.precision_factor must be > 0");
   require(validation.min_precision_ratio >= 1.0, "validation.min_precision_ratio must be >= 1");
   require(validation.max_symmetry_ratio > 0 && validation.max_symmetry_ratio <= 1.0,

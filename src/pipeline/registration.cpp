@@ -205,12 +205,14 @@ std::vector<Eigen::Isometry3d> symmetry_turns(const Cloud& src, const KdTree& tg
 }
 
 /// ICP from @p from (capture @p cap m, @p iters iterations) on @p src; false when the result is not finite or has
-/// slid over 15 deg or 8 voxels (@p v m) from the turn @p T0 it started as: it found another alignment, not this one.
+/// slid over @p slack x 15 deg or @p slack x 8 voxels (@p v m) from the turn @p T0 it started as: it found another
+/// alignment, not this one.
 bool pull_in(const Cloud& src, const PreparedCloud& tgt, const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from,
-             double cap, int iters, double eps, double v, Eigen::Isometry3d* out) {
+             double cap, int iters, double eps, double v, Eigen::Isometry3d* out, double slack = 1.0) {
   const IcpResult icp = point_to_plane_icp(src, tgt.points, tgt.normals, *tgt.tree, from, cap, iters, eps);
   const Eigen::Isometry3d Th = icp.iterations > 0 && icp.T.matrix().allFinite() ? icp.T : from;
-  if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > 15.0 || translation_error(Th, T0) > 8.0 * v)
+  if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > slack * 15.0 ||
+      translation_error(Th, T0) > slack * 8.0 * v)
     return false;
   *out = Th;
   return true;
@@ -512,24 +514,43 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     r.timings.add("icp", seconds_since(tc));
   }
 
-  // Half-turn check, when the seeding was contested (a competitor has nearly the winner's support, and the
-  // winner has validation.min_inliers and min_inlier_ratio of the candidates: outliers are not worth the ICP
-  // runs): keep a half-turn of the pose that aligns clearly more source points precisely. Its own support among
-  // the candidates then decides validity against the replaced pose's, so a switch does not make a result valid
-  // by itself.
-  if (cfg_.validation.verify_half_turns && h.inliers >= cfg_.validation.min_inliers &&
-      static_cast<double>(h.inliers) >= cfg_.validation.min_inlier_ratio * static_cast<double>(cand.size()) &&
-      static_cast<double>(h.inliers) < cfg_.validation.min_uniqueness * static_cast<double>(h.runner_up)) {
+  // Half-turn check, when the seeding was contested (a competitor has nearly the winner's support) or thinly
+  // supported (under validation.half_turn_below_ratio of the candidates), and the winner has min_inliers and
+  // min_inlier_ratio of them (outliers are not worth the ICP runs): keep a half-turn of the pose that aligns
+  // clearly more source points precisely. Its own support among the candidates then decides validity against the
+  // replaced pose's, so a switch does not make a result valid by itself.
+  // The seeding counts its support among at most consistency.max_candidates; thinness is judged on every one.
+  const double n_cand = static_cast<double>(cand.size());
+  auto enough = [&](int n) {
+    return n >= cfg_.validation.min_inliers && static_cast<double>(n) >= cfg_.validation.min_inlier_ratio * n_cand;
+  };
+  const bool contested = enough(h.inliers) && static_cast<double>(h.inliers) <
+                                                  cfg_.validation.min_uniqueness * static_cast<double>(h.runner_up);
+  bool thin = false;
+  if (cfg_.validation.verify_half_turns && !contested && cfg_.validation.half_turn_below_ratio > 0) {
+    const int n_seed = count_inliers(cand, h.T, sp.inlier_radius);
+    thin = enough(n_seed) && static_cast<double>(n_seed) < cfg_.validation.half_turn_below_ratio * n_cand;
+  }
+  if (cfg_.validation.verify_half_turns && (contested || thin)) {
     tc = Clock::now();
     const double res = cfg_.validation.precision_factor * v;
     const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
     // The geometry pulls each turn in: ICP with a wide capture (4 v); a pose that slides further than 15 deg or
     // 8 v from its turn has found some other alignment and is not this turn's. The axes are 15 deg apart, so a
     // turn starts within 15 deg of any half-turn of the pose. The three best get the usual polish.
+    // A thin, uncontested seeding gets twice that slack: its matches mostly back the pose under test, so the
+    // turns' translation votes are poor and the pose may be a few degrees off a half-turn of the truth. It runs
+    // far more often than a contested one, so its wide ICP is on an even subsample of at most 500 source points,
+    // 10 iterations (the count that ranks the turns is still on every point), as in the symmetry check.
+    const double slack = contested ? 1.0 : 2.0;
+    Cloud sub;
+    const std::size_t stride = contested ? 1 : (src.points.size() + 499) / 500;
+    for (std::size_t i = 0; i < src.points.size(); i += stride) sub.push_back(src.points[i]);
     const int iters = std::max(1, cfg_.icp.iterations);
-    auto pulled_in = [&](const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from, double cap,
-                         Eigen::Isometry3d* out) {
-      return pull_in(src.points, tgt, T0, from, cap * v, iters, cfg_.icp.epsilon, v, out);
+    const int wide_iters = contested ? iters : std::min(iters, 10);
+    auto pulled_in = [&](const Cloud& pts, int n_iter, const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from,
+                         double cap, Eigen::Isometry3d* out) {
+      return pull_in(pts, tgt, T0, from, cap * v, n_iter, cfg_.icp.epsilon, v, out, slack);
     };
     struct Turn {
       int n;          // precise points after the wide ICP
@@ -541,23 +562,27 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
                                 std::max(3, sp.max_candidates));
     for (std::size_t k = 0; k < T0s.size(); ++k) {
       Eigen::Isometry3d Th;
-      if (pulled_in(T0s[k], T0s[k], 4.0, &Th))
+      if (pulled_in(sub, wide_iters, T0s[k], T0s[k], 4.0, &Th))
         turns.push_back({precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res), k, Th});
     }
     std::sort(turns.begin(), turns.end(),
               [](const Turn& a, const Turn& b) { return a.n != b.n ? a.n > b.n : a.k < b.k; });
     int best_n = -1;
     Eigen::Isometry3d best_T = Tf;
-    for (std::size_t i = 0; i < turns.size() && i < 3; ++i) {  // the polish decides among the three best
+    // The polish decides among the three best; a thin seeding's turns, ranked after a full-cloud count, get one.
+    const std::size_t n_polish = contested ? 3 : 1;
+    for (std::size_t i = 0; i < turns.size() && i < n_polish; ++i) {
       Eigen::Isometry3d Th;
-      if (!pulled_in(T0s[turns[i].k], turns[i].T, cfg_.icp.max_distance_factor, &Th)) continue;
+      if (!pulled_in(src.points, iters, T0s[turns[i].k], turns[i].T, cfg_.icp.max_distance_factor, &Th)) continue;
       const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
       if (n > best_n) best_n = n, best_T = Th;
     }
     r.half_turn_ratio = static_cast<double>(std::max(0, best_n)) / static_cast<double>(std::max(1, own));
     if (best_n >= 0 && r.half_turn_ratio >= cfg_.validation.min_precision_ratio) {
+      // The replaced seeding's support on every candidate, as the turn's is counted (the seeding's own count
+      // covers at most max_candidates of them); not the refined pose's, which may have left that consensus.
+      r.runner_up_inliers = static_cast<std::size_t>(std::max(h.inliers, count_inliers(cand, h.T, sp.inlier_radius)));
       Tf = best_T;
-      r.runner_up_inliers = r.hypothesis_inliers;
       r.hypothesis_inliers = static_cast<std::size_t>(count_inliers(cand, Tf, sp.inlier_radius));
     }
     r.timings.add("verification", seconds_since(tc));

@@ -51,6 +51,9 @@ TEST(Config, WrongTypesAndRangesAreErrors) {
   EXPECT_THROW(parse_config("validation:\n  min_precision_ratio: 0.5\n"), ConfigError);
   EXPECT_FALSE(parse_config("validation:\n  verify_half_turns: false\n").validation.verify_half_turns);
   EXPECT_TRUE(parse_config("validation:\n  verify_symmetry: true\n").validation.verify_symmetry);
+  EXPECT_EQ(parse_config("validation:\n  half_turn_below_ratio: 0\n").validation.half_turn_below_ratio, 0.0);
+  EXPECT_THROW(parse_config("validation:\n  half_turn_below_ratio: -0.1\n"), ConfigError);
+  EXPECT_THROW(parse_config("validation:\n  half_turn_below_ratio: 1.5\n"), ConfigError);
   EXPECT_THROW(parse_config("validation:\n  max_symmetry_ratio: 0\n"), ConfigError);
   EXPECT_THROW(parse_config("validation:\n  max_symmetry_ratio: 1.5\n"), ConfigError);
 }

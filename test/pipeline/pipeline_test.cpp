@@ -53,6 +53,38 @@ class OracleSource : public CorrespondenceSource {
   mutable std::atomic<int> describes{0}, matches{0};  ///< calls, to see which sources a hybrid call ran
 };
 
+/// Thin matches on a room: a share of true pairs, a larger share consistent with a wrong pose @p wrong (a turned
+/// copy of the truth, the confusion of rotation-invariant features), the rest random target points.
+class ThinSource : public CorrespondenceSource {
+ public:
+  ThinSource(const Eigen::Isometry3d& gt, const Eigen::Isometry3d& wrong, double true_frac, double wrong_frac)
+      : gt_(gt), wrong_(wrong), true_(true_frac), wrong_frac_(wrong_frac) {}
+  std::string name() const override { return "thin"; }
+  std::shared_ptr<const Descriptors> describe(const PreparedCloud&, const RegistrationConfig&, Timings&) const override {
+    return std::make_shared<Empty>();
+  }
+  PointMatches match(const PreparedCloud& s, const Descriptors&, const PreparedCloud& t, const Descriptors&,
+                     const RegistrationConfig&, Timings&) const override {
+    PointMatches m;
+    std::mt19937 rng(3);
+    std::uniform_int_distribution<int> pick(0, static_cast<int>(t.points.size()) - 1);
+    std::uniform_real_distribution<double> u(0, 1);
+    for (const auto& p : s.points) {
+      const double x = u(rng);
+      float d2 = 0;
+      const int j = t.tree->nearest((gt_ * p.cast<double>()).cast<float>(), &d2);
+      if (x < true_ && j >= 0 && d2 < 0.05f * 0.05f) m.push_back({p, t.points[j], 1.f});
+      else if (x >= true_ && x < true_ + wrong_frac_) m.push_back({p, (wrong_ * p.cast<double>()).cast<float>(), 1.f});
+      else m.push_back({p, t.points[pick(rng)], 1.f});
+    }
+    return m;
+  }
+
+ private:
+  Eigen::Isometry3d gt_, wrong_;
+  double true_, wrong_frac_;
+};
+
 /// A source that fails: in describe() (a model error) or in match() (a memory cap).
 class FailingSource : public CorrespondenceSource {
  public:
@@ -228,6 +260,45 @@ TEST(Pipeline, SymmetryCheckFlagsASymmetricObject) {
   const RegistrationResult room = Pipeline(c, {std::make_shared<OracleSource>(rgt, 0.5)}).align(rs, rt);
   ASSERT_TRUE(room.valid) << room.message;
   EXPECT_LT(room.symmetry_ratio, c.validation.max_symmetry_ratio);
+}
+
+// An uncontested but thin seeding (3.5 % of the candidates back a pose turned 170 deg about the vertical through the
+// overlap, 1.5 % back the truth): with validation.half_turn_below_ratio 0 only contested seedings get the half-turn
+// check and the wrong pose is returned valid; at the default the check runs, a turn of the pose aligns clearly more
+// points precisely, and the result is the true pose, flagged invalid because so few candidates back it.
+TEST(Pipeline, ThinSeedingGetsTheHalfTurnCheck) {
+  Cloud src, tgt, s0, t0;
+  Eigen::Isometry3d gt;
+  test::room_pair(1, s0, t0, gt);
+  // Without the floor (a scan of walls and furniture): a floor fits its own turned copy, which would leave the
+  // geometry undecided here rather than showing the check at work.
+  for (const auto& p : t0)
+    if (p.z() > 0.03f) tgt.push_back(p);
+  for (const auto& p : s0)
+    if ((gt * p.cast<double>()).z() > 0.03) src.push_back(p);
+  Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+  turn.linear() = Eigen::AngleAxisd(170.0 * 3.14159265358979323846 / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Vector3d c(3.0, 2.0, 0.0);  // the overlap (x in [2, 4)) in the target frame
+  turn.translation() = c - turn.linear() * c;
+  const Eigen::Isometry3d wrong = turn * gt;
+  const auto thin = std::make_shared<ThinSource>(gt, wrong, 0.015, 0.035);
+
+  RegistrationConfig off = cfg();
+  off.validation.half_turn_below_ratio = 0.0;
+  const RegistrationResult a = Pipeline(off, {thin}).align(src, tgt);
+  ASSERT_TRUE(a.valid) << a.message;  // the failure the check is for
+  EXPECT_GT(rotation_error_deg(a.T_target_source, gt), 150.0);
+  EXPECT_EQ(a.half_turn_ratio, 0.0);
+
+  const RegistrationConfig on = cfg();
+  ASSERT_GT(on.validation.half_turn_below_ratio, 0.035);
+  const RegistrationResult b = Pipeline(on, {thin}).align(src, tgt);
+  EXPECT_GE(b.half_turn_ratio, on.validation.min_precision_ratio);
+  EXPECT_LT(rotation_error_deg(b.T_target_source, gt), 2.0);
+  EXPECT_LT(translation_error(b.T_target_source, gt), 0.05);
+  EXPECT_FALSE(b.valid) << b.hypothesis_inliers << " " << b.runner_up_inliers << " " << b.num_candidates << " " << b.inlier_ratio;
+  EXPECT_NE(b.reason, FailureReason::None);
+  EXPECT_GT(b.timings.get("verification"), 0.0);
 }
 
 TEST(Pipeline, GuessIsComposedIntoTheResult) {

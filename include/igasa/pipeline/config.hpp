@@ -75,6 +75,9 @@ struct ValidationConfig {
   /// When the seeding was contested, test half-turns of the pose about axes of its overlap (rotation-invariant
   /// descriptors confuse a surface with its turned copy) and keep one that aligns clearly more points precisely.
   bool verify_half_turns = true;
+  /// Also test the half-turns of an uncontested pose whose seeding inliers are under this fraction of the
+  /// candidates (0 = contested seedings only): a few percent of matches can agree on a turned copy by chance.
+  double half_turn_below_ratio = 0.05;
   double precision_factor = 0.2;  ///< "precisely aligned": point-to-plane residual below this many voxels
   double min_precision_ratio = 1.5;  ///< precise points a half-turn needs, over the pose's, to replace it
   /// Before accepting a pose, turn it about the three principal axes of its overlap by 90, 120, 180, 240 and 270 deg
