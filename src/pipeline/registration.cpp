@@ -72,6 +72,14 @@ std::string fmt(double v) {
   return s.str();
 }
 
+/// Every k-th point of @p c, k chosen so that at most @p max_n remain (the ICP sample of the turn checks).
+Cloud even_subsample(const Cloud& c, std::size_t max_n) {
+  const std::size_t stride = (c.size() + max_n - 1) / max_n;
+  Cloud sub;
+  for (std::size_t i = 0; i < c.size(); i += stride) sub.push_back(c[i]);
+  return sub;
+}
+
 /// Median count of voxel neighbours within kScaleProbeRadius voxels over an evenly strided sample.
 double median_neighbors(const PreparedCloud& c) {
   const int n = static_cast<int>(c.points.size());
@@ -527,8 +535,9 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
   const bool contested = enough(h.inliers) && static_cast<double>(h.inliers) <
                                                   cfg_.validation.min_uniqueness * static_cast<double>(h.runner_up);
   bool thin = false;
+  int n_seed = -1;  // the seeding pose's support on every candidate, when counted
   if (cfg_.validation.verify_half_turns && !contested && cfg_.validation.half_turn_below_ratio > 0) {
-    const int n_seed = count_inliers(cand, h.T, sp.inlier_radius);
+    n_seed = count_inliers(cand, h.T, sp.inlier_radius);
     thin = enough(n_seed) && static_cast<double>(n_seed) < cfg_.validation.half_turn_below_ratio * n_cand;
   }
   if (cfg_.validation.verify_half_turns && (contested || thin)) {
@@ -543,9 +552,8 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     // far more often than a contested one, so its wide ICP is on an even subsample of at most 500 source points,
     // 10 iterations (the count that ranks the turns is still on every point), as in the symmetry check.
     const double slack = contested ? 1.0 : 2.0;
-    Cloud sub;
-    const std::size_t stride = contested ? 1 : (src.points.size() + 499) / 500;
-    for (std::size_t i = 0; i < src.points.size(); i += stride) sub.push_back(src.points[i]);
+    const Cloud sub = contested ? Cloud{} : even_subsample(src.points, 500);
+    const Cloud& wide_pts = contested ? src.points : sub;
     const int iters = std::max(1, cfg_.icp.iterations);
     const int wide_iters = contested ? iters : std::min(iters, 10);
     auto pulled_in = [&](const Cloud& pts, int n_iter, const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from,
@@ -562,7 +570,7 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
                                 std::max(3, sp.max_candidates));
     for (std::size_t k = 0; k < T0s.size(); ++k) {
       Eigen::Isometry3d Th;
-      if (pulled_in(sub, wide_iters, T0s[k], T0s[k], 4.0, &Th))
+      if (pulled_in(wide_pts, wide_iters, T0s[k], T0s[k], 4.0, &Th))
         turns.push_back({precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res), k, Th});
     }
     std::sort(turns.begin(), turns.end(),
@@ -581,7 +589,8 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     if (best_n >= 0 && r.half_turn_ratio >= cfg_.validation.min_precision_ratio) {
       // The replaced seeding's support on every candidate, as the turn's is counted (the seeding's own count
       // covers at most max_candidates of them); not the refined pose's, which may have left that consensus.
-      r.runner_up_inliers = static_cast<std::size_t>(std::max(h.inliers, count_inliers(cand, h.T, sp.inlier_radius)));
+      if (n_seed < 0) n_seed = count_inliers(cand, h.T, sp.inlier_radius);
+      r.runner_up_inliers = static_cast<std::size_t>(std::max(h.inliers, n_seed));
       Tf = best_T;
       r.hypothesis_inliers = static_cast<std::size_t>(count_inliers(cand, Tf, sp.inlier_radius));
     }
@@ -641,9 +650,7 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     // ICP on an even subsample of at most 500 source points, 10 iterations a stage (the turns only need pulling in;
     // the count that decides is on every point), and only for turns that already bring half the pose's overlap
     // within 4 voxels: on a scene no turn fits this skips every ICP run.
-    const std::size_t stride = (src.points.size() + 499) / 500;
-    Cloud sub;
-    for (std::size_t i = 0; i < src.points.size(); i += stride) sub.push_back(src.points[i]);
+    const Cloud sub = even_subsample(src.points, 500);
     auto near_count = [&](const Eigen::Isometry3d& T) {
       const std::vector<int> nn = match_points(sub, *tgt.tree, T, 4.0 * v);
       return static_cast<int>(std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; }));
