@@ -75,29 +75,32 @@ void gse_kernel(const float* rt, std::int64_t rnodes, const float* at, std::int6
   }
 }
 // The vector path of the same: E rows built 16 channels at a time (gse_simd.hpp), stored to out.
-template <int K>
+template <int K, typename V>
 __attribute__((always_inline)) inline void gse_rows_k(const detail::GseRowArgs& a, std::int64_t cnt, float* out) {
+  constexpr int W = detail::lanes<V>();
   for (std::int64_t j = 0; j < cnt; ++j) {
     const detail::EntryLookups<K> L = detail::entry_lookups<K>(a, j);
     float* e = out + j * a.d;
-    for (int c0 = 0; c0 < a.d; c0 += 16) {
-      detail::V16 v;
-      detail::entry_chunk<K>(L, a.d, c0, v);
-      detail::store16(e + c0, v);
+    for (int c = 0; c < a.d; c += W) {
+      V v;
+      detail::entry_part<K>(L, a.d, c, v);
+      detail::storev(e + c, v);
     }
   }
 }
 
-IGASA_CLONES
-void gse_rows_vec(const detail::GseRowArgs& a, std::int64_t cnt, float* out) {
+template <typename V>
+__attribute__((always_inline)) inline void gse_rows_vec_w(const detail::GseRowArgs& a, std::int64_t cnt, float* out) {
   switch (a.k) {
-    case 0: gse_rows_k<0>(a, cnt, out); break;
-    case 1: gse_rows_k<1>(a, cnt, out); break;
-    case 2: gse_rows_k<2>(a, cnt, out); break;
-    case 3: gse_rows_k<3>(a, cnt, out); break;
-    default: gse_rows_k<4>(a, cnt, out); break;
+    case 0: gse_rows_k<0, V>(a, cnt, out); break;
+    case 1: gse_rows_k<1, V>(a, cnt, out); break;
+    case 2: gse_rows_k<2, V>(a, cnt, out); break;
+    case 3: gse_rows_k<3, V>(a, cnt, out); break;
+    default: gse_rows_k<4, V>(a, cnt, out); break;
   }
 }
+IGASA_WIDTH_VARIANTS(gse_rows_vec, (const detail::GseRowArgs& a, std::int64_t cnt, float* out), (a, cnt, out))
+
 }  // namespace
 
 GseTables GseTables::build(const GseParams& p, float rho_max, float rho_step, float angle_step) {

@@ -10,7 +10,7 @@ namespace igasa {
 namespace nn {
 
 namespace {
-constexpr int kLanes = 16;
+constexpr int kLanes = 16;  // the width of detail::tree16
 
 // Dot products of one embedding e (d) with the H folded queries, in kLanes independent partial sums combined
 // in a fixed order: the compiler vectorises it without reassociating, so the result is the same everywhere.
@@ -21,9 +21,7 @@ __attribute__((always_inline)) inline float lane_dot(const float* __restrict e, 
   for (; c + kLanes <= d; c += kLanes)
     for (int l = 0; l < kLanes; ++l) acc[l] += e[c + l] * q[c + l];
   for (int l = 0; c + l < d; ++l) acc[l] += e[c + l] * q[c + l];
-  for (int w = kLanes / 2; w > 0; w /= 2)
-    for (int l = 0; l < w; ++l) acc[l] += acc[l + w];
-  return acc[0];
+  return detail::tree16(acc);
 }
 
 // bias[h stride + j] = (qe_h . E_j + qb_h) scale for cnt embeddings E_j (rows of d floats). Compiled per ISA level.
@@ -36,83 +34,97 @@ void fold_kernel(const float* E, std::int64_t cnt, const float* qe, const float*
 }
 
 // Vector path of fold_kernel (d % 16 == 0, H <= 8): E_j read back 16 channels at a time.
-template <int H>
+template <int H, typename V>
 __attribute__((always_inline)) inline void fold_rows_h(const float* E, std::int64_t cnt, const float* qe,
                                                        const float* qb, std::int64_t d, float scale, float* bias,
                                                        std::int64_t stride) {
+  constexpr int W = detail::lanes<V>();
   for (std::int64_t j = 0; j < cnt; ++j) {
-    detail::FoldAcc<H> acc;
-    for (int c0 = 0; c0 < d; c0 += 16) {
-      detail::V16 e;
-      detail::load16(e, E + j * d + c0);
-      acc.add(e, qe, d, c0);
-    }
-    float s[H];
-    acc.sums(s);
-    for (int h = 0; h < H; ++h) bias[h * stride + j] = (s[h] + qb[h]) * scale;
+    detail::FoldAcc<H, V> acc;
+    for (int c0 = 0; c0 < d; c0 += 16)
+      for (int s = 0; s < 16 / W; ++s) {
+        V e;
+        detail::loadv(e, E + j * d + c0 + s * W);
+        acc.add(e, qe, d, c0, s);
+      }
+    float sum[H];
+    acc.sums(sum);
+    for (int h = 0; h < H; ++h) bias[h * stride + j] = (sum[h] + qb[h]) * scale;
   }
 }
 
 // The fused path: E_ij built in registers and folded at once, never stored.
-template <int H, int K>
+template <int H, int K, typename V>
 __attribute__((always_inline)) inline void gse_fold_rows_hk(const detail::GseRowArgs& a, std::int64_t cnt,
                                                             const float* qe, const float* qb, float scale,
                                                             float* bias, std::int64_t stride) {
+  constexpr int W = detail::lanes<V>();
   for (std::int64_t j = 0; j < cnt; ++j) {
     const detail::EntryLookups<K> L = detail::entry_lookups<K>(a, j);
-    detail::FoldAcc<H> acc;
-    for (int c0 = 0; c0 < a.d; c0 += 16) {
-      detail::V16 e;
-      detail::entry_chunk<K>(L, a.d, c0, e);
-      acc.add(e, qe, a.d, c0);
-    }
-    float s[H];
-    acc.sums(s);
-    for (int h = 0; h < H; ++h) bias[h * stride + j] = (s[h] + qb[h]) * scale;
+    detail::FoldAcc<H, V> acc;
+    for (int c0 = 0; c0 < a.d; c0 += 16)
+      for (int s = 0; s < 16 / W; ++s) {
+        V e;
+        detail::entry_part<K>(L, a.d, c0 + s * W, e);
+        acc.add(e, qe, a.d, c0, s);
+      }
+    float sum[H];
+    acc.sums(sum);
+    for (int h = 0; h < H; ++h) bias[h * stride + j] = (sum[h] + qb[h]) * scale;
   }
 }
 
-IGASA_CLONES
-void fold_vec(const float* E, std::int64_t cnt, const float* qe, const float* qb, int heads, std::int64_t d,
-              float scale, float* bias, std::int64_t stride) {
+template <typename V>
+__attribute__((always_inline)) inline void fold_vec_w(const float* E, std::int64_t cnt, const float* qe,
+                                                      const float* qb, int heads, std::int64_t d, float scale,
+                                                      float* bias, std::int64_t stride) {
   switch (heads) {
-    case 1: fold_rows_h<1>(E, cnt, qe, qb, d, scale, bias, stride); break;
-    case 2: fold_rows_h<2>(E, cnt, qe, qb, d, scale, bias, stride); break;
-    case 3: fold_rows_h<3>(E, cnt, qe, qb, d, scale, bias, stride); break;
-    case 4: fold_rows_h<4>(E, cnt, qe, qb, d, scale, bias, stride); break;
-    case 5: fold_rows_h<5>(E, cnt, qe, qb, d, scale, bias, stride); break;
-    case 6: fold_rows_h<6>(E, cnt, qe, qb, d, scale, bias, stride); break;
-    case 7: fold_rows_h<7>(E, cnt, qe, qb, d, scale, bias, stride); break;
-    default: fold_rows_h<8>(E, cnt, qe, qb, d, scale, bias, stride); break;
+    case 1: fold_rows_h<1, V>(E, cnt, qe, qb, d, scale, bias, stride); break;
+    case 2: fold_rows_h<2, V>(E, cnt, qe, qb, d, scale, bias, stride); break;
+    case 3: fold_rows_h<3, V>(E, cnt, qe, qb, d, scale, bias, stride); break;
+    case 4: fold_rows_h<4, V>(E, cnt, qe, qb, d, scale, bias, stride); break;
+    case 5: fold_rows_h<5, V>(E, cnt, qe, qb, d, scale, bias, stride); break;
+    case 6: fold_rows_h<6, V>(E, cnt, qe, qb, d, scale, bias, stride); break;
+    case 7: fold_rows_h<7, V>(E, cnt, qe, qb, d, scale, bias, stride); break;
+    default: fold_rows_h<8, V>(E, cnt, qe, qb, d, scale, bias, stride); break;
   }
 }
+IGASA_WIDTH_VARIANTS(fold_vec,
+                     (const float* E, std::int64_t cnt, const float* qe, const float* qb, int heads, std::int64_t d,
+                      float scale, float* bias, std::int64_t stride),
+                     (E, cnt, qe, qb, heads, d, scale, bias, stride))
 
 // Whether the fused kernel has an instance for (heads, k); other sizes build E chunks and fold them (same bits).
 bool have_fused(int heads, int k) { return (heads == 1 || heads == 2 || heads == 4 || heads == 8) && k >= 0 && k <= 4; }
 
-template <int H>
+template <int H, typename V>
 __attribute__((always_inline)) inline void gse_fold_h(const detail::GseRowArgs& a, std::int64_t cnt, const float* qe,
                                                       const float* qb, float scale, float* bias,
                                                       std::int64_t stride) {
   switch (a.k) {
-    case 0: gse_fold_rows_hk<H, 0>(a, cnt, qe, qb, scale, bias, stride); break;
-    case 1: gse_fold_rows_hk<H, 1>(a, cnt, qe, qb, scale, bias, stride); break;
-    case 2: gse_fold_rows_hk<H, 2>(a, cnt, qe, qb, scale, bias, stride); break;
-    case 3: gse_fold_rows_hk<H, 3>(a, cnt, qe, qb, scale, bias, stride); break;
-    default: gse_fold_rows_hk<H, 4>(a, cnt, qe, qb, scale, bias, stride); break;
+    case 0: gse_fold_rows_hk<H, 0, V>(a, cnt, qe, qb, scale, bias, stride); break;
+    case 1: gse_fold_rows_hk<H, 1, V>(a, cnt, qe, qb, scale, bias, stride); break;
+    case 2: gse_fold_rows_hk<H, 2, V>(a, cnt, qe, qb, scale, bias, stride); break;
+    case 3: gse_fold_rows_hk<H, 3, V>(a, cnt, qe, qb, scale, bias, stride); break;
+    default: gse_fold_rows_hk<H, 4, V>(a, cnt, qe, qb, scale, bias, stride); break;
   }
 }
 
-IGASA_CLONES
-void gse_fold_vec(const detail::GseRowArgs& a, std::int64_t cnt, const float* qe, const float* qb, int heads,
-                  float scale, float* bias, std::int64_t stride) {
+template <typename V>
+__attribute__((always_inline)) inline void gse_fold_vec_w(const detail::GseRowArgs& a, std::int64_t cnt,
+                                                          const float* qe, const float* qb, int heads, float scale,
+                                                          float* bias, std::int64_t stride) {
   switch (heads) {
-    case 1: gse_fold_h<1>(a, cnt, qe, qb, scale, bias, stride); break;
-    case 2: gse_fold_h<2>(a, cnt, qe, qb, scale, bias, stride); break;
-    case 4: gse_fold_h<4>(a, cnt, qe, qb, scale, bias, stride); break;
-    default: gse_fold_h<8>(a, cnt, qe, qb, scale, bias, stride); break;
+    case 1: gse_fold_h<1, V>(a, cnt, qe, qb, scale, bias, stride); break;
+    case 2: gse_fold_h<2, V>(a, cnt, qe, qb, scale, bias, stride); break;
+    case 4: gse_fold_h<4, V>(a, cnt, qe, qb, scale, bias, stride); break;
+    default: gse_fold_h<8, V>(a, cnt, qe, qb, scale, bias, stride); break;
   }
 }
+IGASA_WIDTH_VARIANTS(gse_fold_vec,
+                     (const detail::GseRowArgs& a, std::int64_t cnt, const float* qe, const float* qb, int heads,
+                      float scale, float* bias, std::int64_t stride),
+                     (a, cnt, qe, qb, heads, scale, bias, stride))
 
 // bias for cnt stored embeddings, by whichever path (d, H) selects.
 void fold_any(const float* E, std::int64_t cnt, const float* qe, const float* qb, int heads, std::int64_t d,

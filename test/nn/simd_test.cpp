@@ -47,6 +47,22 @@ Tensor naive_product(const Tensor& A, const Tensor& B, bool transposed) {
     }
   return C;
 }
+
+// The GSE projections (W ~ U(-w, w), b ~ U(-1, 1), seeds seed..seed + 3) and the parameters pointing at them.
+struct GseWeights {
+  Tensor Wd, bd, Wa, ba;
+  nn::GseParams p;
+  GseWeights(int d, std::uint32_t seed, float w)
+      : Wd(naive::random(Shape{d, d}, seed, -w, w)), bd(naive::random(Shape{d}, seed + 1)),
+        Wa(naive::random(Shape{d, d}, seed + 2, -w, w)), ba(naive::random(Shape{d}, seed + 3)) {
+    p.Wd = &Wd;
+    p.bd = &bd;
+    p.Wa = &Wa;
+    p.ba = &ba;
+  }
+  GseWeights(const GseWeights&) = delete;  // p points into this object
+  GseWeights& operator=(const GseWeights&) = delete;
+};
 }  // namespace
 
 TEST(Simd, ReportsTheKernelsInUse) {
@@ -107,13 +123,8 @@ TEST(Simd, FusedGseBiasEqualsTablesPlusFoldingOffTheVectorPath) {
   for (int d : {24, 48}) {
     for (int heads : {2, 3}) {
       if (d % heads) continue;
-      const Tensor Wd = naive::random(Shape{d, d}, 31, -0.3f, 0.3f), bd = naive::random(Shape{d}, 32);
-      const Tensor Wa = naive::random(Shape{d, d}, 33, -0.3f, 0.3f), ba = naive::random(Shape{d}, 34);
-      nn::GseParams p;
-      p.Wd = &Wd;
-      p.bd = &bd;
-      p.Wa = &Wa;
-      p.ba = &ba;
+      const GseWeights g(d, 31, 0.3f);
+      const nn::GseParams& p = g.p;
       const nn::GseTables t = nn::GseTables::build(p, 16.f);
       igasa::Cloud pts = naive::random_cloud(90, 35, 3.f);
       pts.emplace_back(30.f, 0.f, 0.f);  // beyond the 16 sigma_d table: the exact fallback
@@ -144,4 +155,56 @@ TEST(Simd, GroupNormLeakyReluEqualsTheTwoOps) {
     nn::group_norm_leaky_relu(z, g, b, 0.1f, z);  // in place
     EXPECT_TRUE(naive::bit_equal(z, y2)) << C;
   }
+}
+
+TEST(Simd, GseAndFoldingAgreeAcrossTheCpusWidths) {
+  // The GSE rows, the stored-E folding and the fused bias at each vector width the CPU has (Generic: 4 lanes,
+  // AVX2: 8, AVX-512: 16). AVX2 and AVX-512 run the same fused multiply-adds per lane: bit for bit. The baseline
+  // build has no FMA, so it only agrees to rounding. Within a width, fused equals stored bit for bit.
+  const int d = 96;  // a multiple of 16 (the vector path) and of every head count below
+  const GseWeights g(d, 61, 0.27f);
+  const nn::GseParams& p = g.p;
+  const nn::GseTables t = nn::GseTables::build(p, 16.f);
+  igasa::Cloud pts = naive::random_cloud(83, 65, 3.f);
+  pts.emplace_back(30.f, 0.f, 0.f);  // beyond the table: the exact fallback row
+  nn::GseGeometry geo;
+  nn::gse_geometry(pts, p, t, geo);
+  ASSERT_EQ(geo.k, 3);
+  const Tensor q = naive::random(Shape{geo.n, d}, 66), Wp = naive::random(Shape{d, d}, 67, -0.1f, 0.1f),
+               bp = naive::random(Shape{d}, 68);
+  struct Out {
+    Tensor E, stored[4], fused[4];
+  };
+  const int heads[] = {1, 3, 4, 8};
+  const auto run = [&](Out& o) {
+    nn::gse_embedding_lut(geo, p, t, 0, geo.n, o.E);
+    for (int h = 0; h < 4; ++h) {
+      nn::rpe_folded_bias(q, o.E, Wp, bp, heads[h], 0, o.stored[h]);
+      nn::rpe_folded_bias_gse(q, geo, p, t, Wp, bp, heads[h], o.fused[h]);
+    }
+  };
+  Out gen, a2, a5;
+  ASSERT_TRUE(with_isa(det::Isa::Generic, [&] { run(gen); }));
+  const bool have2 = with_isa(det::Isa::Avx2, [&] { run(a2); });
+  const bool have5 = with_isa(det::Isa::Avx512, [&] { run(a5); });
+  const auto mag = [](const Tensor& x) {
+    float m = 0.f;
+    for (std::int64_t i = 0; i < x.numel(); ++i) m = std::max(m, std::fabs(x.data()[i]));
+    return m;
+  };
+  for (const Out* o : {&gen, have2 ? &a2 : nullptr, have5 ? &a5 : nullptr}) {
+    if (!o) continue;
+    ASSERT_GT(mag(o->E), 0.5f);
+    for (int h = 0; h < 4; ++h) EXPECT_TRUE(naive::bit_equal(o->stored[h], o->fused[h])) << "heads " << heads[h];
+  }
+  if (have2) {
+    EXPECT_LT(nn::max_abs_diff(gen.E, a2.E), 1e-5f * mag(a2.E));
+    for (int h = 0; h < 4; ++h)
+      EXPECT_LT(nn::max_abs_diff(gen.fused[h], a2.fused[h]), 1e-5f * mag(a2.fused[h])) << "heads " << heads[h];
+  }
+  if (have2 && have5) {
+    EXPECT_TRUE(naive::bit_equal(a2.E, a5.E));
+    for (int h = 0; h < 4; ++h) EXPECT_TRUE(naive::bit_equal(a2.fused[h], a5.fused[h])) << "heads " << heads[h];
+  }
+  if (!have2) GTEST_SKIP() << "generic width only (no AVX2 + FMA)";
 }
