@@ -18,4 +18,4 @@ validation:
   min_inliers: 10
   min_inlier_ratio: 0.02
   min_uniqueness: 1.5
-  half_turn_below_ratio: 0.0  # half-turn check on contested seedings only: the thin-seeding case is not yet measured outdoors
+  half_turn_below_ratio: 0.05  # as indoors; on the outdoor gate (134 runs) it changed no pose or flag and cost 2 % (learned) to 9 % (FPFH) time
