@@ -19,6 +19,14 @@ using namespace igasa::rel;
 
 namespace {
 
+// A run past this is a hang. Sanitized builds run several times slower (the noise source took 134 s in-process
+// under ASan on a slow 2-core machine with a second test beside it), so they get four times as long.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr double kHangLimitS = 480.0;
+#else
+constexpr double kHangLimitS = 120.0;
+#endif
+
 enum class Want { Valid, Invalid, Either };
 
 /// A pair of clouds (in @ref units) with the transform that truly maps the source into the target.
@@ -293,7 +301,7 @@ TEST_P(CloudBattery, Cli) {
   const CloudCase& c = GetParam();
   const Pair p = c.make();
   const std::string s = write_pcd(c.name + "_src.pcd", p.src), t = write_pcd(c.name + "_tgt.pcd", p.tgt);
-  const Proc r = run_cli({s, t, "--json", "--units", c.units, "--threads", "1"}, 120);
+  const Proc r = run_cli({s, t, "--json", "--units", c.units, "--threads", "1"}, kHangLimitS);
   ASSERT_FALSE(r.timed_out) << c.name << ": hang";
   ASSERT_EQ(r.signal, 0) << c.name << ": crashed\n" << r.err;
   ASSERT_TRUE(r.code == 0 || r.code == 1) << c.name << ": exit " << r.code << "\n" << r.all();
