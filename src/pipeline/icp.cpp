@@ -20,9 +20,7 @@ std::vector<int> match_points(const Cloud& src, const KdTree& tree, const Eigen:
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3f p = (T * src[i].cast<double>()).cast<float>();
-    float d2 = 0;
-    const int j = tree.nearest(p, &d2);
-    if (j >= 0 && d2 < md2) nn[i] = j;
+    nn[i] = tree.nearest_within(p, md2);  // bounded by max_d: far points cost little
   }
   return nn;
 }

@@ -98,6 +98,46 @@ TEST(KdTree, KnnAndRadiusMatchBruteForce) {
   }
 }
 
+// nearest() and nearest_within() against brute force: near and far queries (a far one leaves the radius empty),
+// exact ties resolved by the smaller index, the strict radius bound, and a k above FLANN's heap threshold (250).
+TEST(KdTree, NearestAndNearestWithinMatchBruteForce) {
+  Cloud pts = test::room_scene(6, 0.1f);
+  pts.push_back(pts[10]);  // an exact duplicate: index 10 must win the tie
+  const KdTree tree(pts);
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> pick(0, static_cast<int>(pts.size()) - 1);
+  std::uniform_real_distribution<float> u(-8.f, 14.f);
+  for (int t = 0; t < 200; ++t) {
+    const Eigen::Vector3f q = t % 2 ? Eigen::Vector3f(u(rng), u(rng), u(rng))
+                                    : Eigen::Vector3f(pts[pick(rng)] + Eigen::Vector3f(0.01f, -0.02f, 0.005f));
+    int bi = -1;
+    float bd = 0.f;
+    for (int i = 0; i < static_cast<int>(pts.size()); ++i) {
+      const float d = (pts[i] - q).squaredNorm();
+      if (bi < 0 || d < bd) bi = i, bd = d;
+    }
+    float d = -1.f;
+    ASSERT_EQ(tree.nearest(q, &d), bi);
+    EXPECT_FLOAT_EQ(d, bd);
+    for (const float r2 : {0.01f, 0.09f, 4.f}) {
+      float dw = -1.f;
+      const int j = tree.nearest_within(q, r2, &dw);
+      EXPECT_EQ(j, bd < r2 ? bi : -1) << "query " << t << " r2 " << r2;
+      if (j >= 0) {
+        EXPECT_EQ(dw, d);  // the same search's distance
+      }
+    }
+    EXPECT_EQ(tree.nearest_within(q, d), -1);  // strict: the nearest point exactly at the radius is outside
+  }
+  EXPECT_EQ(tree.nearest(pts[10]), 10);
+  EXPECT_EQ(tree.nearest_within(pts[10], 1e-4f), 10);
+  std::vector<int> idx;
+  std::vector<float> d;
+  ASSERT_EQ(tree.knn(pts[0], 300, idx, d), 300);
+  for (int k = 0; k + 1 < 300; ++k) EXPECT_LE(d[k], d[k + 1]);
+  EXPECT_EQ(KdTree(Cloud{}).nearest_within(pts[0], 1.f), -1);
+}
+
 TEST(RadiusNeighbors, NearestHWithShadowPadding) {
   Cloud s{{0, 0, 0}, {0.1f, 0, 0}, {0.2f, 0, 0}, {0.3f, 0, 0}, {2, 2, 2}};
   Cloud q{{0.05f, 0, 0}, {5, 5, 5}};

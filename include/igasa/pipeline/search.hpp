@@ -24,6 +24,9 @@ class KdTree {
   int knn(const Eigen::Vector3f& q, int k, std::vector<int>& idx, std::vector<float>& sq_dist) const;
   /// @brief Nearest point of @p q; returns its index (-1 for an empty tree) and its squared distance (m^2).
   int nearest(const Eigen::Vector3f& q, float* sq_dist = nullptr) const;
+  /// @brief Nearest point of @p q when its squared distance is below @p max_sq_dist (m^2), else -1: the same point
+  ///        as @ref nearest, found faster for far queries (the search is bounded by the radius).
+  int nearest_within(const Eigen::Vector3f& q, float max_sq_dist, float* sq_dist = nullptr) const;
   /// @brief Points with squared distance < radius^2, ascending distance then index, at most @p max_nn (0 = all).
   int radius(const Eigen::Vector3f& q, float radius, int max_nn, std::vector<int>& idx,
              std::vector<float>& sq_dist) const;
