@@ -112,7 +112,9 @@ const std::vector<std::pair<std::string, Section>>& schema() {
         {"precision_factor", field(&RegistrationConfig::validation, &ValidationConfig::precision_factor)},
         {"min_precision_ratio", field(&RegistrationConfig::validation, &ValidationConfig::min_precision_ratio)},
         {"verify_symmetry", field(&RegistrationConfig::validation, &ValidationConfig::verify_symmetry)},
-        {"max_symmetry_ratio", field(&RegistrationConfig::validation, &ValidationConfig::max_symmetry_ratio)}}},
+        {"max_symmetry_ratio", field(&RegistrationConfig::validation, &ValidationConfig::max_symmetry_ratio)},
+        {"verify_slides", field(&RegistrationConfig::validation, &ValidationConfig::verify_slides)},
+        {"max_slide_ratio", field(&RegistrationConfig::validation, &ValidationConfig::max_slide_ratio)}}},
       {"limits", {{"max_input_points", field(&RegistrationConfig::limits, &LimitsConfig::max_input_points)},
                   {"max_voxel_points", field(&RegistrationConfig::limits, &LimitsConfig::max_voxel_points)},
                   {"max_memory_mb", field(&RegistrationConfig::limits, &LimitsConfig::max_memory_mb)},
@@ -184,6 +186,8 @@ void RegistrationConfig::validate() const {
   require(validation.min_precision_ratio >= 1.0, "validation.min_precision_ratio must be >= 1");
   require(validation.max_symmetry_ratio > 0 && validation.max_symmetry_ratio <= 1.0,
           "validation.max_symmetry_ratio must be in (0, 1]");
+  require(validation.max_slide_ratio > 0 && validation.max_slide_ratio <= 10.0,
+          "validation.max_slide_ratio must be in (0, 10]");
   require(limits.max_input_points > 0 && limits.max_voxel_points > 0 && limits.max_memory_mb > 0,
           "limits must be > 0");
   require(limits.learned_max_superpoints >= 0, "limits.learned_max_superpoints must be >= 0 (0 = no crop)");

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <sstream>
+#include <unordered_set>
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -209,6 +210,96 @@ std::vector<Eigen::Isometry3d> symmetry_turns(const Cloud& src, const KdTree& tg
       turn.translation() = c - turn.linear() * c;
       out.push_back(turn * T);
     }
+  return out;
+}
+
+/// The source points whose surface faces along @p axis (target frame, under rotation @p R): |normal . axis| > 0.5.
+/// Only they tell a slide along the axis from the pose: the floor and the walls parallel to it fit at every shift.
+Cloud facing_points(const PreparedCloud& src, const Eigen::Matrix3d& R, const Eigen::Vector3d& axis) {
+  Cloud out;
+  for (std::size_t i = 0; i < src.points.size(); ++i)
+    if (std::abs(axis.dot(R * src.normals[i].cast<double>())) > 0.5) out.push_back(src.points[i]);
+  return out;
+}
+
+/// A start of the slide check: the pose shifted along @p axis (unit, target frame).
+struct SlideStart {
+  Eigen::Isometry3d T;
+  Eigen::Vector3d axis;
+};
+
+/// Start poses for the slide check: @p T translated along each of the two longest principal axes of its overlap
+/// (the overlap as in half_turns, @p max_d), every 4 voxels (@p v m; coarser when the span needs over 512 steps)
+/// across every shift that leaves the source overlapping the target along that axis. A pose slid onto repeated
+/// structure (a street's facades, a row of shelves) has its true placement a translation away, which the
+/// features and the local information matrix cannot see. A slide is scored on the facing_points of its axis (an
+/// even sample of at most 300). Kept: local maxima of the number of those points that land in a 3-voxel cell
+/// holding a target point, at least 8 voxels from the pose and with at least a quarter of the pose's own count,
+/// the @p max_n best (ties by axis, then shift). Empty when the overlap has under 10 points.
+std::vector<SlideStart> slide_starts(const PreparedCloud& src, const PreparedCloud& tgt, const Eigen::Isometry3d& T,
+                                     double max_d, double v, std::size_t max_n) {
+  std::vector<SlideStart> out;
+  Eigen::Vector3d c;
+  Eigen::Matrix3d ev;
+  if (!overlap_axes(src.points, *tgt.tree, T, max_d, &c, &ev)) return out;
+  // "Near the target" as occupancy of the target's 3-voxel cells (the point's own cell): the profile runs hundreds
+  // of shifts, and a hash lookup is far cheaper than a kd-tree query; ranking the shifts needs no more precision.
+  const double cell = 3.0 * v;
+  auto cell_key = [&](const Eigen::Vector3d& x) {
+    const auto k = [&](double u) {
+      return static_cast<unsigned long long>(static_cast<long long>(std::floor(u / cell)) & 0x1FFFFF);
+    };
+    return (k(x.x()) << 42) | (k(x.y()) << 21) | k(x.z());  // 21 bits a coordinate; a wrap only adds false hits
+  };
+  std::unordered_set<unsigned long long> occupied;
+  occupied.reserve(tgt.points.size());
+  for (const auto& q : tgt.points) occupied.insert(cell_key(q.cast<double>()));
+  struct Peak {
+    int n, axis;
+    double d;
+  };
+  std::vector<Peak> peaks;
+  for (int a = 0; a < 2; ++a) {
+    const Eigen::Vector3d ax = ev.col(2 - a).normalized();
+    const Cloud facing = even_subsample(facing_points(src, T.linear(), ax), 300);
+    if (facing.size() < 10) continue;
+    auto near = [&](double d) {
+      Eigen::Isometry3d S = T;
+      S.pretranslate(d * ax);
+      int cnt = 0;
+      for (const auto& p : facing) cnt += occupied.count(cell_key(S * p.cast<double>())) ? 1 : 0;
+      return cnt;
+    };
+    auto span = [&](const Cloud& pts, const Eigen::Isometry3d& P) {
+      double lo = 1e300, hi = -1e300;
+      for (const auto& p : pts) {
+        const double x = ax.dot(P * p.cast<double>());
+        lo = std::min(lo, x), hi = std::max(hi, x);
+      }
+      return std::make_pair(lo, hi);
+    };
+    const auto s = span(src.points, T);
+    const auto t = span(tgt.points, Eigen::Isometry3d::Identity());
+    const double d0 = t.first - s.second, d1 = t.second - s.first;
+    const double step = std::max(4.0 * v, (d1 - d0) / 512.0);
+    const int k0 = static_cast<int>(std::floor(d0 / step)), k1 = static_cast<int>(std::ceil(d1 / step));
+    if (k1 < k0) continue;
+    const int own = near(0.0);
+    std::vector<int> n(static_cast<std::size_t>(k1 - k0 + 1));
+    for (int k = k0; k <= k1; ++k) n[static_cast<std::size_t>(k - k0)] = near(k * step);
+    for (int k = k0; k <= k1; ++k) {
+      const std::size_t i = static_cast<std::size_t>(k - k0);
+      const bool peak = (i == 0 || n[i] >= n[i - 1]) && (i + 1 == n.size() || n[i] > n[i + 1]);
+      if (peak && std::abs(k * step) >= 8.0 * v && 4 * n[i] >= own) peaks.push_back({n[i], a, k * step});
+    }
+  }
+  std::stable_sort(peaks.begin(), peaks.end(), [](const Peak& x, const Peak& y) { return x.n > y.n; });
+  for (std::size_t i = 0; i < peaks.size() && i < max_n; ++i) {
+    const Eigen::Vector3d ax = ev.col(2 - peaks[i].axis).normalized();
+    Eigen::Isometry3d S = T;
+    S.pretranslate(peaks[i].d * ax);
+    out.push_back({S, ax});
+  }
   return out;
 }
 
@@ -640,6 +731,52 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
                   "the overlap constrains the pose poorly (smallest normalized information eigenvalue " +
                       fmt(min_eig) + " < " + fmt(cfg_.validation.min_information_eigenvalue) + ")");
   if (!r.converged) return finish(FailureReason::NotConverged, "IGAR did not converge");
+
+  // Slide check, on a pose that passed everything else: the pose translated along its overlap onto repeated
+  // structure (a street's facades, shelves) and pulled in by ICP; a placement that aligns at least
+  // max_slide_ratio as many of the points facing along its slide precisely (facing_points: surfaces parallel to
+  // the slide fit either way, and would favour whichever placement overlaps more) means the geometry prefers, or
+  // does not rule out, another position: Ambiguous, pose kept. The four best starts get ICP on an even subsample
+  // of at most 500 source points, 10 iterations a stage (wide capture, then the usual cap), and are ranked by their
+  // precise facing points in a sample of at most 500; the count that decides is the best one's on every facing
+  // point. A start that ICP brings back within 8 voxels and 15 deg of the pose has found the pose itself.
+  if (cfg_.validation.verify_slides) {
+    tc = Clock::now();
+    const double res = cfg_.validation.precision_factor * v;
+    const Cloud sub = even_subsample(src.points, 500);
+    const int iters = std::max(1, std::min(10, cfg_.icp.iterations));
+    int best_sub = -1;
+    Eigen::Isometry3d best_T = Tf;
+    Eigen::Vector3d best_axis = Eigen::Vector3d::UnitX();
+    for (const SlideStart& st : slide_starts(src, tgt, Tf, rin, v, 4)) {
+      Eigen::Isometry3d Th = st.T;
+      for (const double cap : {4.0, cfg_.icp.max_distance_factor}) {
+        const IcpResult icp =
+            point_to_plane_icp(sub, tgt.points, tgt.normals, *tgt.tree, Th, cap * v, iters, cfg_.icp.epsilon);
+        if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
+      }
+      if (translation_error(Th, Tf) < 8.0 * v && rotation_error_deg(Th, Tf) < 15.0) continue;
+      const Cloud facing = even_subsample(facing_points(src, Tf.linear(), st.axis), 500);
+      const int n = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
+      if (n > best_sub) best_sub = n, best_T = Th, best_axis = st.axis;
+    }
+    if (best_sub >= 0) {
+      const Cloud facing = facing_points(src, Tf.linear(), best_axis);
+      const int own = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
+      const int n = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, best_T, v, res);
+      r.slide_ratio = static_cast<double>(n) / static_cast<double>(std::max(1, own));
+      if (r.slide_ratio >= cfg_.validation.max_slide_ratio) {
+        r.timings.add("slide", seconds_since(tc));
+        return finish(FailureReason::Ambiguous,
+                      "repeated structure: a pose slid " + fmt(translation_error(best_T, Tf)) +
+                          " m along the overlap aligns " + std::to_string(n) +
+                          " of the points facing along the slide precisely against the pose's " + std::to_string(own) +
+                          " (ratio " + fmt(r.slide_ratio) + " >= validation.max_slide_ratio " +
+                          fmt(cfg_.validation.max_slide_ratio) + ")");
+      }
+    }
+    r.timings.add("slide", seconds_since(tc));
+  }
 
   // Symmetry check, on a pose that passed everything else: a turn of it that ICP settles close to its start and
   // that aligns nearly as many points precisely means the data do not decide between the two.

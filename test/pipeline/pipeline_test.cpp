@@ -285,6 +285,7 @@ TEST(Pipeline, ThinSeedingGetsTheHalfTurnCheck) {
 
   RegistrationConfig off = cfg();
   off.validation.half_turn_below_ratio = 0.0;
+  off.validation.verify_slides = false;  // it flags this turned pose too (a slid copy fits 2x better): this test is the half-turn check's
   const RegistrationResult a = Pipeline(off, {thin}).align(src, tgt);
   ASSERT_TRUE(a.valid) << a.message;  // the failure the check is for
   EXPECT_GT(rotation_error_deg(a.T_target_source, gt), 150.0);
@@ -299,6 +300,64 @@ TEST(Pipeline, ThinSeedingGetsTheHalfTurnCheck) {
   EXPECT_FALSE(b.valid) << b.hypothesis_inliers << " " << b.runner_up_inliers << " " << b.num_candidates << " " << b.inlier_ratio;
   EXPECT_NE(b.reason, FailureReason::None);
   EXPECT_GT(b.timings.get("verification"), 0.0);
+}
+
+// validation.verify_slides: in a corridor whose walls carry a pillar every 1.6 m, a pose slid one pillar along the
+// corridor still puts the floor, the walls and the pillars on the target; correspondences that back it (what
+// repeated structure does to descriptors) pass every other check. The check slides the pose along the overlap,
+// finds the true placement aligning more points precisely, and flags the result Ambiguous (pose kept); the true
+// pose stays valid, and with the check off the slid pose is returned valid.
+TEST(Pipeline, SlideCheckFlagsAPoseOnRepeatedStructure) {
+  std::mt19937 r1(11), r2(12), ru(13);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  auto corridor = [&](std::mt19937& r) {
+    Cloud c;
+    test::add_box(c, {4.f, 1.25f, -0.01f}, {4.f, 1.25f, 0.01f}, 0.03f, r);   // floor
+    test::add_box(c, {4.f, -0.01f, 1.2f}, {4.f, 0.01f, 1.2f}, 0.03f, r);     // the two long walls
+    test::add_box(c, {4.f, 2.51f, 1.2f}, {4.f, 0.01f, 1.2f}, 0.03f, r);
+    for (int k = 0; k < 5; ++k) {                                              // pillars, period 1.6 m
+      test::add_box(c, {0.8f + 1.6f * k, 0.1f, 1.2f}, {0.15f, 0.1f, 1.2f}, 0.03f, r);
+      test::add_box(c, {0.8f + 1.6f * k, 2.4f, 1.2f}, {0.15f, 0.1f, 1.2f}, 0.03f, r);
+    }
+    return c;
+  };
+  Cloud a = corridor(r1), b = corridor(r2);
+  for (int k = 0; k < 4; ++k) {  // the same few unrepeated objects in both scans
+    const Eigen::Vector3f h(0.15f + 0.2f * u(ru), 0.15f + 0.2f * u(ru), 0.2f + 0.3f * u(ru));
+    const Eigen::Vector3f ctr(0.8f + 6.4f * u(ru), 0.7f + 1.1f * u(ru), h.z());
+    std::mt19937 s1(100 + k), s2(200 + k);
+    test::add_box(a, ctr, h, 0.03f, s1);
+    test::add_box(b, ctr, h, 0.03f, s2);
+  }
+  test::add_noise(a, 0.002f, 14);
+  test::add_noise(b, 0.002f, 15);
+  const Eigen::Isometry3d gt = test::random_pose(16, 2.0);  // maps src into tgt
+  const Cloud src = test::transform(a, gt.inverse());
+  Eigen::Isometry3d wrong = gt;
+  wrong.pretranslate(Eigen::Vector3d(1.6, 0.0, 0.0));  // one pillar along the corridor, in the target frame
+
+  RegistrationConfig off = cfg();
+  off.validation.verify_slides = false;
+  const RegistrationResult w0 = Pipeline(off, {std::make_shared<OracleSource>(wrong, 0.5)}).align(src, b);
+  ASSERT_TRUE(w0.valid) << w0.message;  // the failure the check is for
+  EXPECT_GT(translation_error(w0.T_target_source, gt), 1.4);
+  EXPECT_EQ(w0.slide_ratio, 0.0);
+
+  const RegistrationConfig on = cfg();
+  ASSERT_TRUE(on.validation.verify_slides);
+  const RegistrationResult w1 = Pipeline(on, {std::make_shared<OracleSource>(wrong, 0.5)}).align(src, b);
+  EXPECT_FALSE(w1.valid);
+  EXPECT_EQ(w1.reason, FailureReason::Ambiguous) << w1.message;
+  EXPECT_NE(w1.message.find("repeated structure"), std::string::npos) << w1.message;
+  EXPECT_GE(w1.slide_ratio, on.validation.max_slide_ratio);
+  EXPECT_GT(translation_error(w1.T_target_source, gt), 1.4);  // flagged, not moved
+  EXPECT_GT(w1.timings.get("slide"), 0.0);
+
+  const RegistrationResult t1 = Pipeline(on, {std::make_shared<OracleSource>(gt, 0.5)}).align(src, b);
+  ASSERT_TRUE(t1.valid) << t1.message;
+  EXPECT_LT(translation_error(t1.T_target_source, gt), 0.03);
+  EXPECT_GT(t1.slide_ratio, 0.0);  // the check ran and found the pillar-shifted placements, all worse
+  EXPECT_LT(t1.slide_ratio, on.validation.max_slide_ratio);
 }
 
 TEST(Pipeline, GuessIsComposedIntoTheResult) {
