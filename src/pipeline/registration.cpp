@@ -734,9 +734,11 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
 
   // Slide check, on a pose that passed everything else: the pose translated along its overlap onto repeated
   // structure (a street's facades, shelves) and pulled in by ICP; a placement that aligns at least
-  // max_slide_ratio as many of the points facing along its slide precisely (facing_points: surfaces parallel to
-  // the slide fit either way, and would favour whichever placement overlaps more) means the geometry prefers, or
-  // does not rule out, another position: Ambiguous, pose kept. The four best starts get ICP on an even subsample
+  // max_slide_ratio as many points precisely, both of all the source points and of those facing along its slide,
+  // means the geometry prefers, or does not rule out, another position: Ambiguous, pose kept. Either count alone
+  // misleads: on all points the surfaces parallel to the slide fit at every shift and favour whichever placement
+  // overlaps more; on the facing points alone a shift that lays one wall on another, with everything else off
+  // the target, can win. The four best starts get ICP on an even subsample
   // of at most 500 source points, 10 iterations a stage (wide capture, then the usual cap), and are ranked by their
   // precise facing points in a sample of at most 500; the count that decides is the best one's on every facing
   // point. A start that ICP brings back within 8 voxels and 15 deg of the pose has found the pose itself.
@@ -762,17 +764,20 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     }
     if (best_sub >= 0) {
       const Cloud facing = facing_points(src, Tf.linear(), best_axis);
-      const int own = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
-      const int n = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, best_T, v, res);
-      r.slide_ratio = static_cast<double>(n) / static_cast<double>(std::max(1, own));
+      const int own_f = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
+      const int n_f = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, best_T, v, res);
+      const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
+      const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, best_T, v, res);
+      r.slide_ratio = std::min(static_cast<double>(n_f) / static_cast<double>(std::max(1, own_f)),
+                               static_cast<double>(n) / static_cast<double>(std::max(1, own)));
       if (r.slide_ratio >= cfg_.validation.max_slide_ratio) {
         r.timings.add("slide", seconds_since(tc));
         return finish(FailureReason::Ambiguous,
                       "repeated structure: a pose slid " + fmt(translation_error(best_T, Tf)) +
-                          " m along the overlap aligns " + std::to_string(n) +
-                          " of the points facing along the slide precisely against the pose's " + std::to_string(own) +
-                          " (ratio " + fmt(r.slide_ratio) + " >= validation.max_slide_ratio " +
-                          fmt(cfg_.validation.max_slide_ratio) + ")");
+                          " m along the overlap aligns " + std::to_string(n) + " points precisely against the pose's " +
+                          std::to_string(own) + ", and " + std::to_string(n_f) + " of those facing along the slide " +
+                          "against " + std::to_string(own_f) + " (lesser ratio " + fmt(r.slide_ratio) +
+                          " >= validation.max_slide_ratio " + fmt(cfg_.validation.max_slide_ratio) + ")");
       }
     }
     r.timings.add("slide", seconds_since(tc));

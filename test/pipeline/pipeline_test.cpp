@@ -302,7 +302,7 @@ TEST(Pipeline, ThinSeedingGetsTheHalfTurnCheck) {
   EXPECT_GT(b.timings.get("verification"), 0.0);
 }
 
-// validation.verify_slides: in a corridor whose walls carry a pillar every 1.6 m, a pose slid one pillar along the
+// validation.verify_slides: in a corridor whose walls carry a pillar every 1.2 m, a pose slid one pillar along the
 // corridor still puts the floor, the walls and the pillars on the target; correspondences that back it (what
 // repeated structure does to descriptors) pass every other check. The check slides the pose along the overlap,
 // finds the true placement aligning more points precisely, and flags the result Ambiguous (pose kept); the true
@@ -312,45 +312,48 @@ TEST(Pipeline, SlideCheckFlagsAPoseOnRepeatedStructure) {
   std::uniform_real_distribution<float> u(0.f, 1.f);
   auto corridor = [&](std::mt19937& r) {
     Cloud c;
-    test::add_box(c, {4.f, 1.25f, -0.01f}, {4.f, 1.25f, 0.01f}, 0.03f, r);   // floor
-    test::add_box(c, {4.f, -0.01f, 1.2f}, {4.f, 0.01f, 1.2f}, 0.03f, r);     // the two long walls
-    test::add_box(c, {4.f, 2.51f, 1.2f}, {4.f, 0.01f, 1.2f}, 0.03f, r);
-    for (int k = 0; k < 5; ++k) {                                              // pillars, period 1.6 m
-      test::add_box(c, {0.8f + 1.6f * k, 0.1f, 1.2f}, {0.15f, 0.1f, 1.2f}, 0.03f, r);
-      test::add_box(c, {0.8f + 1.6f * k, 2.4f, 1.2f}, {0.15f, 0.1f, 1.2f}, 0.03f, r);
+    test::add_box(c, {3.f, 1.f, -0.01f}, {3.f, 1.f, 0.01f}, 0.05f, r);    // floor
+    test::add_box(c, {3.f, -0.01f, 0.8f}, {3.f, 0.01f, 0.8f}, 0.05f, r);  // the two long walls
+    test::add_box(c, {3.f, 2.01f, 0.8f}, {3.f, 0.01f, 0.8f}, 0.05f, r);
+    for (int k = 0; k < 5; ++k) {                                            // pillars, period 1.2 m
+      test::add_box(c, {0.6f + 1.2f * k, 0.1f, 0.8f}, {0.12f, 0.1f, 0.8f}, 0.05f, r);
+      test::add_box(c, {0.6f + 1.2f * k, 1.9f, 0.8f}, {0.12f, 0.1f, 0.8f}, 0.05f, r);
     }
     return c;
   };
   Cloud a = corridor(r1), b = corridor(r2);
   for (int k = 0; k < 4; ++k) {  // the same few unrepeated objects in both scans
-    const Eigen::Vector3f h(0.15f + 0.2f * u(ru), 0.15f + 0.2f * u(ru), 0.2f + 0.3f * u(ru));
-    const Eigen::Vector3f ctr(0.8f + 6.4f * u(ru), 0.7f + 1.1f * u(ru), h.z());
+    const Eigen::Vector3f h(0.12f + 0.15f * u(ru), 0.12f + 0.15f * u(ru), 0.15f + 0.25f * u(ru));
+    const Eigen::Vector3f ctr(0.6f + 4.8f * u(ru), 0.55f + 0.9f * u(ru), h.z());
     std::mt19937 s1(100 + k), s2(200 + k);
-    test::add_box(a, ctr, h, 0.03f, s1);
-    test::add_box(b, ctr, h, 0.03f, s2);
+    test::add_box(a, ctr, h, 0.05f, s1);
+    test::add_box(b, ctr, h, 0.05f, s2);
   }
   test::add_noise(a, 0.002f, 14);
   test::add_noise(b, 0.002f, 15);
   const Eigen::Isometry3d gt = test::random_pose(16, 2.0);  // maps src into tgt
   const Cloud src = test::transform(a, gt.inverse());
   Eigen::Isometry3d wrong = gt;
-  wrong.pretranslate(Eigen::Vector3d(1.6, 0.0, 0.0));  // one pillar along the corridor, in the target frame
+  wrong.pretranslate(Eigen::Vector3d(1.2, 0.0, 0.0));  // one pillar along the corridor, in the target frame
 
-  RegistrationConfig off = cfg();
+  RegistrationConfig base = cfg();
+  base.voxel_size = 0.08;                   // a coarser grid than the other tests: the corridor is large,
+  base.consistency.max_candidates = 1500;  // and the seeding's graph is quadratic in the candidates
+  RegistrationConfig off = base;
   off.validation.verify_slides = false;
   const RegistrationResult w0 = Pipeline(off, {std::make_shared<OracleSource>(wrong, 0.5)}).align(src, b);
   ASSERT_TRUE(w0.valid) << w0.message;  // the failure the check is for
-  EXPECT_GT(translation_error(w0.T_target_source, gt), 1.4);
+  EXPECT_GT(translation_error(w0.T_target_source, gt), 1.0);
   EXPECT_EQ(w0.slide_ratio, 0.0);
 
-  const RegistrationConfig on = cfg();
+  const RegistrationConfig on = base;
   ASSERT_TRUE(on.validation.verify_slides);
   const RegistrationResult w1 = Pipeline(on, {std::make_shared<OracleSource>(wrong, 0.5)}).align(src, b);
   EXPECT_FALSE(w1.valid);
   EXPECT_EQ(w1.reason, FailureReason::Ambiguous) << w1.message;
   EXPECT_NE(w1.message.find("repeated structure"), std::string::npos) << w1.message;
   EXPECT_GE(w1.slide_ratio, on.validation.max_slide_ratio);
-  EXPECT_GT(translation_error(w1.T_target_source, gt), 1.4);  // flagged, not moved
+  EXPECT_GT(translation_error(w1.T_target_source, gt), 1.0);  // flagged, not moved
   EXPECT_GT(w1.timings.get("slide"), 0.0);
 
   const RegistrationResult t1 = Pipeline(on, {std::make_shared<OracleSource>(gt, 0.5)}).align(src, b);

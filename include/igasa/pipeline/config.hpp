@@ -88,10 +88,11 @@ struct ValidationConfig {
   double max_symmetry_ratio = 0.8;  ///< precise points of the best turn over the pose's from which it is ambiguous
   /// Before accepting a pose, slide it along the two longest axes of its overlap (every 4 voxels, as far as the
   /// clouds overlap) and let ICP pull the best-fitting shifts in: when one aligns at least max_slide_ratio as many
-  /// points precisely as the pose, the pose sits on repeated structure (a street's facades, shelves) and the
-  /// result is Ambiguous. Up to 8 subsampled ICP runs.
+  /// points precisely as the pose, both of all its points and of those facing along the slide, the pose sits on
+  /// repeated structure (a street's facades, shelves) and the result is Ambiguous. Up to 4 subsampled ICP runs.
   bool verify_slides = true;
-  double max_slide_ratio = 1.0;  ///< precise points of the best slid placement over the pose's from which it is ambiguous
+  /// the lesser of the two precise-point ratios (slid placement over pose) from which the result is ambiguous
+  double max_slide_ratio = 1.0;
 };
 
 /// @brief Hard caps against runaway memory and time.
