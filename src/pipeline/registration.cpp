@@ -738,10 +738,10 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
   // means the geometry prefers, or does not rule out, another position: Ambiguous, pose kept. Either count alone
   // misleads: on all points the surfaces parallel to the slide fit at every shift and favour whichever placement
   // overlaps more; on the facing points alone a shift that lays one wall on another, with everything else off
-  // the target, can win. The four best starts get ICP on an even subsample
-  // of at most 500 source points, 10 iterations a stage (wide capture, then the usual cap), and are ranked by their
-  // precise facing points in a sample of at most 500; the count that decides is the best one's on every facing
-  // point. A start that ICP brings back within 8 voxels and 15 deg of the pose has found the pose itself.
+  // the target, can win. The four best starts get ICP on an even subsample of at most 500 source points, 10
+  // iterations a stage (wide capture, then the usual cap), and are ranked by their precise facing points in a
+  // sample of at most 500; the counts that decide are the best one's on every point and every facing point. A
+  // start that ICP brings back within 8 voxels and 15 deg of the pose has found the pose itself.
   if (cfg_.validation.verify_slides) {
     tc = Clock::now();
     const double res = cfg_.validation.precision_factor * v;
