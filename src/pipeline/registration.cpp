@@ -222,10 +222,12 @@ Cloud facing_points(const PreparedCloud& src, const Eigen::Matrix3d& R, const Ei
   return out;
 }
 
-/// A start of the slide check: the pose shifted along @p axis (unit, target frame).
-struct SlideStart {
-  Eigen::Isometry3d T;
-  Eigen::Vector3d axis;
+/// The slide check's starts: poses shifted along one of two axes (unit, target frame), with each axis's
+/// facing_points, which both rank the starts and decide.
+struct SlidePlan {
+  Eigen::Vector3d axis[2];
+  Cloud facing[2];
+  std::vector<std::pair<int, Eigen::Isometry3d>> starts;  // (axis index, start pose)
 };
 
 /// Start poses for the slide check: @p T translated along each of the two longest principal axes of its overlap
@@ -236,9 +238,9 @@ struct SlideStart {
 /// even sample of at most 300). Kept: local maxima of the number of those points that land in a 3-voxel cell
 /// holding a target point, at least 8 voxels from the pose and with at least a quarter of the pose's own count,
 /// the @p max_n best (ties by axis, then shift). Empty when the overlap has under 10 points.
-std::vector<SlideStart> slide_starts(const PreparedCloud& src, const PreparedCloud& tgt, const Eigen::Isometry3d& T,
-                                     double max_d, double v, std::size_t max_n) {
-  std::vector<SlideStart> out;
+SlidePlan slide_starts(const PreparedCloud& src, const PreparedCloud& tgt, const Eigen::Isometry3d& T, double max_d,
+                       double v, std::size_t max_n) {
+  SlidePlan out;
   Eigen::Vector3d c;
   Eigen::Matrix3d ev;
   if (!overlap_axes(src.points, *tgt.tree, T, max_d, &c, &ev)) return out;
@@ -261,7 +263,9 @@ std::vector<SlideStart> slide_starts(const PreparedCloud& src, const PreparedClo
   std::vector<Peak> peaks;
   for (int a = 0; a < 2; ++a) {
     const Eigen::Vector3d ax = ev.col(2 - a).normalized();
-    const Cloud facing = even_subsample(facing_points(src, T.linear(), ax), 300);
+    out.axis[a] = ax;
+    out.facing[a] = facing_points(src, T.linear(), ax);
+    const Cloud facing = even_subsample(out.facing[a], 300);
     if (facing.size() < 10) continue;
     auto near = [&](double d) {
       Eigen::Isometry3d S = T;
@@ -295,10 +299,9 @@ std::vector<SlideStart> slide_starts(const PreparedCloud& src, const PreparedClo
   }
   std::stable_sort(peaks.begin(), peaks.end(), [](const Peak& x, const Peak& y) { return x.n > y.n; });
   for (std::size_t i = 0; i < peaks.size() && i < max_n; ++i) {
-    const Eigen::Vector3d ax = ev.col(2 - peaks[i].axis).normalized();
     Eigen::Isometry3d S = T;
-    S.pretranslate(peaks[i].d * ax);
-    out.push_back({S, ax});
+    S.pretranslate(peaks[i].d * out.axis[peaks[i].axis]);
+    out.starts.emplace_back(peaks[i].axis, S);
   }
   return out;
 }
@@ -747,23 +750,23 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     const double res = cfg_.validation.precision_factor * v;
     const Cloud sub = even_subsample(src.points, 500);
     const int iters = std::max(1, std::min(10, cfg_.icp.iterations));
-    int best_sub = -1;
+    int best_sub = -1, best_axis = 0;
     Eigen::Isometry3d best_T = Tf;
-    Eigen::Vector3d best_axis = Eigen::Vector3d::UnitX();
-    for (const SlideStart& st : slide_starts(src, tgt, Tf, rin, v, 4)) {
-      Eigen::Isometry3d Th = st.T;
+    const SlidePlan plan = slide_starts(src, tgt, Tf, rin, v, 4);
+    const Cloud facing_sub[2] = {even_subsample(plan.facing[0], 500), even_subsample(plan.facing[1], 500)};
+    for (const auto& st : plan.starts) {
+      Eigen::Isometry3d Th = st.second;
       for (const double cap : {4.0, cfg_.icp.max_distance_factor}) {
         const IcpResult icp =
             point_to_plane_icp(sub, tgt.points, tgt.normals, *tgt.tree, Th, cap * v, iters, cfg_.icp.epsilon);
         if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
       }
       if (translation_error(Th, Tf) < 8.0 * v && rotation_error_deg(Th, Tf) < 15.0) continue;
-      const Cloud facing = even_subsample(facing_points(src, Tf.linear(), st.axis), 500);
-      const int n = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
-      if (n > best_sub) best_sub = n, best_T = Th, best_axis = st.axis;
+      const int n = precise_points(facing_sub[st.first], tgt.points, tgt.normals, *tgt.tree, Th, v, res);
+      if (n > best_sub) best_sub = n, best_T = Th, best_axis = st.first;
     }
     if (best_sub >= 0) {
-      const Cloud facing = facing_points(src, Tf.linear(), best_axis);
+      const Cloud& facing = plan.facing[best_axis];
       const int own_f = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
       const int n_f = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, best_T, v, res);
       const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);

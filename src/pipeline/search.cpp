@@ -72,18 +72,14 @@ int KdTree::knn(const Eigen::Vector3f& q, int k, std::vector<int>& idx, std::vec
   const float qq[3] = {q.x(), q.y(), q.z()};
   std::vector<std::size_t> ib(kk);
   std::vector<float> db(kk);
-  std::size_t found = 0;
-  if (kk > 250) {
-    flann::KNNUniqueResultSet<float> rs(kk);
+  auto search = [&](auto&& rs) {
     impl_->index->findNeighbors(rs, qq, impl_->params);
-    found = std::min<std::size_t>(rs.size(), kk);
-    rs.copy(ib.data(), db.data(), found, true);
-  } else {
-    flann::KNNSimpleResultSet<float> rs(kk);
-    impl_->index->findNeighbors(rs, qq, impl_->params);
-    found = std::min<std::size_t>(rs.size(), kk);
-    rs.copy(ib.data(), db.data(), found, true);
-  }
+    const std::size_t f = std::min<std::size_t>(rs.size(), kk);
+    rs.copy(ib.data(), db.data(), f, true);
+    return f;
+  };
+  const std::size_t found = kk > 250 ? search(flann::KNNUniqueResultSet<float>(kk))
+                                     : search(flann::KNNSimpleResultSet<float>(kk));
   std::vector<int> ii(ib.begin(), ib.begin() + static_cast<std::ptrdiff_t>(found));
   db.resize(found);
   sort_by_dist_then_index(ii, db, static_cast<int>(found));
