@@ -3,7 +3,10 @@
 // GroupNorm + LeakyReLU.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
+#include <map>
+#include <vector>
 
 #include "../../src/nn/detail.hpp"
 #include "igasa/nn/ops.hpp"
@@ -115,6 +118,62 @@ TEST(Simd, OpsAgreeAcrossIsaWidths) {
   EXPECT_TRUE(naive::bit_equal(y2, y5));
   // The attention's softmax is a target clone of its own (the same on both runs): the products decide.
   EXPECT_TRUE(naive::bit_equal(a2, a5));
+}
+
+TEST(Simd, SoftmaxRowsMatchTheReferenceAtEveryWidthAndLanesAgreeWithTheTail) {
+  // Row lengths around every vector width (4, 8, 16) and the 16-lane sum, plus one attention-sized row.
+  const std::int64_t ms[] = {1, 3, 4, 5, 7, 8, 9, 15, 16, 17, 31, 33, 100, 1500};
+  std::map<int, std::vector<Tensor>> by_isa;
+  for (det::Isa isa : {det::Isa::Generic, det::Isa::Avx2, det::Isa::Avx512}) {
+    with_isa(isa, [&] {
+      for (std::int64_t m : ms) {
+        Tensor x = naive::random(Shape{4, m}, 31 + static_cast<std::uint32_t>(m), -60.f, 20.f);
+        std::vector<std::uint8_t> mask(static_cast<std::size_t>(4 * m), 1);
+        for (std::int64_t j = 0; j < m; j += 3) mask[static_cast<std::size_t>(m + j)] = 0;  // row 1 partly masked
+        for (std::int64_t j = 0; j < m; ++j) mask[static_cast<std::size_t>(2 * m + j)] = 0;  // row 2 fully masked
+        Tensor y = x.clone();
+        nn::softmax_rows(y, mask.data());
+        for (std::int64_t i = 0; i < 4; ++i) {
+          std::vector<double> l(static_cast<std::size_t>(m));
+          for (std::int64_t j = 0; j < m; ++j) l[static_cast<std::size_t>(j)] = mask[static_cast<std::size_t>(i * m + j)] ? x(i, j) : -INFINITY;
+          const auto p = naive::softmax(l);
+          for (std::int64_t j = 0; j < m; ++j) {
+            if (i == 2) {
+              EXPECT_EQ(y(i, j), 0.f);
+            } else {
+              EXPECT_NEAR(y(i, j), p[static_cast<std::size_t>(j)], 1e-6) << det::isa_name(isa) << " m " << m;
+            }
+          }
+        }
+        by_isa[static_cast<int>(isa)].push_back(y);
+      }
+      // An entry's exp is the same in a vector lane as in the scalar tail: with one other finite entry (0) the sum
+      // is exact, so x at position 1 (a lane) and at position 33 (the tail of a 35-entry row, for W = 4, 8 and
+      // 16) must give the same bits.
+      for (int t = 0; t < 200; ++t) {
+        const float v = -30.f + 0.173f * static_cast<float>(t);
+        float a[35], b[35];
+        for (int j = 0; j < 35; ++j) a[j] = b[j] = -INFINITY;
+        a[0] = b[0] = 0.f;
+        a[1] = v;
+        b[33] = v;
+        Tensor ta(Shape{1, 35}), tb(Shape{1, 35});
+        std::memcpy(ta.data(), a, sizeof a);
+        std::memcpy(tb.data(), b, sizeof b);
+        nn::softmax_rows(ta);
+        nn::softmax_rows(tb);
+        EXPECT_EQ(ta(0, 1), tb(0, 33)) << det::isa_name(isa) << " x " << v;
+        EXPECT_EQ(ta(0, 0), tb(0, 0)) << det::isa_name(isa) << " x " << v;
+      }
+    });
+  }
+  // AVX2 and AVX-512 run the same fused multiply-adds per lane: the same bits.
+  const auto a2 = by_isa.find(static_cast<int>(det::Isa::Avx2)), a5 = by_isa.find(static_cast<int>(det::Isa::Avx512));
+  if (a2 != by_isa.end() && a5 != by_isa.end()) {
+    for (std::size_t i = 0; i < a2->second.size(); ++i) {
+      EXPECT_TRUE(naive::bit_equal(a2->second[i], a5->second[i]));
+    }
+  }
 }
 
 TEST(Simd, FusedGseBiasEqualsTablesPlusFoldingOffTheVectorPath) {
