@@ -7,7 +7,7 @@ namespace igasa {
 std::vector<std::shared_ptr<const CorrespondenceSource>> make_sources(const RegistrationConfig& cfg) {
   std::vector<std::shared_ptr<const CorrespondenceSource>> s;
   if (cfg.features == FeatureMode::Learned || cfg.features == FeatureMode::Hybrid)
-    s.push_back(make_learned_source(cfg));
+    s = make_learned_sources(cfg);
   if (cfg.features == FeatureMode::Fpfh || cfg.features == FeatureMode::Hybrid)
     s.push_back(std::make_shared<FpfhSource>());
   return s;

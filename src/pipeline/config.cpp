@@ -80,7 +80,9 @@ const std::vector<std::pair<std::string, Section>>& schema() {
                 {"ratio", field(&RegistrationConfig::fpfh, &FpfhConfig::ratio)},
                 {"max_candidates", field(&RegistrationConfig::fpfh, &FpfhConfig::max_candidates)}}},
       {"learned", {{"coarse_topk", field(&RegistrationConfig::learned, &LearnedConfig::coarse_topk)},
-                   {"coarse_temperature", field(&RegistrationConfig::learned, &LearnedConfig::coarse_temperature)}}},
+                   {"coarse_temperature", field(&RegistrationConfig::learned, &LearnedConfig::coarse_temperature)},
+                   {"first_pass_superpoints",
+                    field(&RegistrationConfig::learned, &LearnedConfig::first_pass_superpoints)}}},
       {"consistency",
        {{"sigma_factor", field(&RegistrationConfig::consistency, &ConsistencyConfig::sigma_factor)},
         {"inlier_factor", field(&RegistrationConfig::consistency, &ConsistencyConfig::inlier_factor)},
@@ -164,6 +166,9 @@ void RegistrationConfig::validate() const {
   require(std::isfinite(learned.coarse_temperature) && learned.coarse_temperature > 0 &&
               learned.coarse_temperature <= 10,
           "learned.coarse_temperature must be in (0, 10]");
+  require(learned.first_pass_superpoints == 0 || (learned.first_pass_superpoints >= 16 &&
+                                                  learned.first_pass_superpoints <= 1000000),
+          "learned.first_pass_superpoints must be 0 (off) or in [16, 1e6]");
   require(consistency.sigma_factor > 0 && consistency.inlier_factor > 0, "consistency factors must be > 0");
   require(consistency.num_seeds >= 1 && consistency.seed_k >= 2, "consistency.num_seeds >= 1 and seed_k >= 2");
   require(consistency.max_candidates >= 3 && consistency.max_candidates <= 50000,

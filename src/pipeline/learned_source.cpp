@@ -26,6 +26,7 @@ double since(std::chrono::steady_clock::time_point t0) {
 /// cache) is never encoded again, and each further source costs its own encoding plus the pair part only.
 struct LearnedDescriptors : Descriptors {
   Cloud level0;
+  std::size_t cells = 0;  // superpoint cells of the uncropped level 0 (whether a superpoint cap cut this cloud)
   mutable std::mutex mu;  // guards the lazily built state below
   mutable std::shared_ptr<const model::EncodedCloud> enc;
 };
@@ -48,8 +49,11 @@ class LearnedSource : public CorrespondenceSource {
  public:
   /// @param scale model-voxel / configured-voxel (unitless): clouds are multiplied by it before the network and the
   ///        matches divided by it after, i.e. the network runs at the configured geometry (allow_geometry_override).
-  explicit LearnedSource(std::shared_ptr<const model::Model> m, double scale = 1.0)
-      : model_(std::move(m)), scale_(scale) {}
+  /// @param cap superpoints per cloud (0: limits.learned_max_superpoints); @param follows the cap of a first pass
+  ///        this pass follows (0: none), whose work it repeats when neither cloud has more superpoints than that.
+  explicit LearnedSource(std::shared_ptr<const model::Model> m, double scale = 1.0, std::size_t cap = 0,
+                         std::size_t follows = 0)
+      : model_(std::move(m)), scale_(scale), cap_(cap), follows_(follows) {}
   std::string name() const override { return "learned"; }
 
   std::shared_ptr<const Descriptors> describe(const PreparedCloud& c, const RegistrationConfig& cfg,
@@ -70,8 +74,11 @@ class LearnedSource : public CorrespondenceSource {
     // A scan far larger than the training crops (a dense LiDAR sweep, a whole room) keeps its central region for
     // the network: attention is quadratic in the superpoints. The other sources still see the whole cloud.
     const auto& mc = model_->config();
-    d->level0 = crop_to_cells(d->level0, v0 * std::ldexp(1.0, mc.minor_level),
-                              static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints)));
+    const double cell = v0 * std::ldexp(1.0, mc.minor_level);
+    d->cells = voxel_downsample(d->level0, cell).size();
+    const std::size_t cap =
+        cap_ > 0 ? cap_ : static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints));
+    d->level0 = crop_to_cells(d->level0, cell, cap);
     // Every pyramid level is a voxel grid of the previous one, so a non-empty level 0 gives non-empty levels.
     if (d->level0.empty())
       throw InputError("the cloud is too small for the learned model's pyramid (an empty level at voxel " +
@@ -282,9 +289,17 @@ class LearnedSource : public CorrespondenceSource {
     return out;
   }
 
+  bool repeats_earlier(const Descriptors& sd, const Descriptors& td) const override {
+    if (follows_ == 0) return false;
+    const auto& a = dynamic_cast<const LearnedDescriptors&>(sd);
+    const auto& b = dynamic_cast<const LearnedDescriptors&>(td);
+    return a.cells <= follows_ && b.cells <= follows_;
+  }
+
  private:
   std::shared_ptr<const model::Model> model_;
   double scale_ = 1.0;
+  std::size_t cap_ = 0, follows_ = 0;
 };
 
 // A bare file name (no '/') is looked up like the default file: $IGASA_WEIGHTS_DIR, the installed weights folder,
@@ -308,14 +323,24 @@ std::string resolve_weights_path(const std::string& configured, double voxel_siz
   return configured;
 }
 
-std::shared_ptr<const CorrespondenceSource> make_learned_source(const RegistrationConfig& cfg) {
+std::vector<std::shared_ptr<const CorrespondenceSource>> make_learned_sources(const RegistrationConfig& cfg) {
   const std::string path = resolve_weights_path(cfg.weights, cfg.voxel_size);
   if (!detail::regular_file_exists(path))
     throw WeightsError("weights file '" + path + "' not found (set `weights` / --weights, or IGASA_WEIGHTS_DIR)");
   auto m = shared_model(path);
   const double v0 = m->config().voxel_size;
-  const double scale = cfg.allow_geometry_override && cfg.voxel_size > 0 ? v0 / cfg.voxel_size : 1.0;
-  return std::make_shared<LearnedSource>(std::move(m), std::fabs(scale - 1.0) < 1e-12 ? 1.0 : scale);
+  double scale = cfg.allow_geometry_override && cfg.voxel_size > 0 ? v0 / cfg.voxel_size : 1.0;
+  if (std::fabs(scale - 1.0) < 1e-12) scale = 1.0;
+  const auto first = static_cast<std::size_t>(std::max(0, cfg.learned.first_pass_superpoints));
+  const auto full = static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints));
+  if (first == 0 || (full > 0 && first >= full)) return {std::make_shared<LearnedSource>(std::move(m), scale)};
+  return {std::make_shared<LearnedSource>(m, scale, first), std::make_shared<LearnedSource>(m, scale, 0, first)};
+}
+
+std::shared_ptr<const CorrespondenceSource> make_learned_source(const RegistrationConfig& cfg) {
+  RegistrationConfig one = cfg;
+  one.learned.first_pass_superpoints = 0;
+  return make_learned_sources(one).front();
 }
 
 }  // namespace igasa

@@ -486,7 +486,10 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   // Pooling the candidate sets instead lets the larger, noisier set (FPFH's 5000 against ~1000 learned matches
   // at a few % inliers) outvote the better one in the seeding stage; choosing keeps the better of the two.
   // hybrid_fallback stops after the first valid result: the later sources run only when it is not valid.
+  // A later pass of the same source (the network's full pass after its first pass on a cropped cloud) replaces an
+  // invalid earlier one, and is skipped when it would repeat that pass exactly.
   std::vector<RegistrationResult> tried(sources_.size(), r);
+  std::vector<char> skipped(sources_.size(), 0);
   std::size_t best = sources_.size(), run = 0;  // sources [0, run) ran
   for (std::size_t k = 0; k < sources_.size(); ++k) {
     if (best < sources_.size() && tried[best].valid && fallback()) break;
@@ -508,6 +511,11 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     describe_now(T, dt, "target: ");
     if (why.first == FailureReason::None && (!ds || !dt))
       why = {FailureReason::ModelError, sources_[k]->name() + " gave no descriptors"};
+    if (why.first == FailureReason::None && sources_[k]->repeats_earlier(*ds, *dt)) {
+      skipped[k] = 1;
+      for (const auto& st : tried[k].timings.stages) r.timings.add(st.first, st.second);
+      continue;
+    }
     if (why.first == FailureReason::None)
       why = source_stage(sources_[k]->name(), "matching", [&] {
         tried[k].candidates = sources_[k]->match(src, *ds, tgt, *dt, cfg_, tried[k].timings);
@@ -526,7 +534,8 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     }
     const auto& a = tried[k];
     const auto& b = tried[best];
-    if (a.valid != b.valid ? a.valid : a.valid && a.overlap > b.overlap) best = k;
+    const bool later_pass = !a.valid && !b.valid && sources_[k]->name() == sources_[best]->name();
+    if (a.valid != b.valid ? a.valid : (a.valid && a.overlap > b.overlap) || later_pass) best = k;
   }
   // No source produced matches (none ran to a pose, so all ran): the first source's failure.
   if (best == sources_.size()) return finish(tried.front().reason, tried.front().message);
@@ -534,7 +543,7 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   r = std::move(tried[best]);
   r.timings = std::move(all);
   for (std::size_t k = 0; k < run; ++k)
-    if (k != best)
+    if (k != best && !skipped[k])
       r.alternatives.push_back({sources_[k]->name(), tried[k].valid, tried[k].reason, tried[k].message,
                                 tried[k].overlap, tried[k].inlier_ratio, tried[k].T_target_source});
   r.timings.total_s = seconds_since(t0);

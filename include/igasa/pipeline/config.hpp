@@ -34,6 +34,11 @@ struct LearnedConfig {
   /// raised the inlier ratio 2.5x on the gate's pairs but registered no more of them, see training/LOG.md)
   int coarse_topk = 0;
   double coarse_temperature = 0.1;  ///< t of that dual softmax (unitless; the training loss's ds_temperature)
+  /// superpoints per cloud of a first, cheaper pass of the network on a cloud larger than that (cropped to its
+  /// central region, as limits.learned_max_superpoints does); the pass at limits.learned_max_superpoints runs
+  /// only when that pose is not valid. 0 = off (one pass). Attention is O(N^2): 1000 of 1500 halves an outdoor
+  /// sweep's time (outdoor_lidar.yaml, training/LOG.md session 23)
+  int first_pass_superpoints = 0;
 };
 
 /// @brief Compatibility-graph seeding (T_init) and the paper's geometric top-k.

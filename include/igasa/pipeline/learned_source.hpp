@@ -22,7 +22,13 @@ std::string default_weights_path(double voxel_size = 0.0);
 ///        does not exist in the working directory -> that name in the shipped weights folder; else as given.
 std::string resolve_weights_path(const std::string& configured, double voxel_size = 0.0);
 
-/// @brief Builds the learned source from resolve_weights_path(cfg.weights). @throws WeightsError.
+/// @brief Builds the learned source from resolve_weights_path(cfg.weights), one pass at
+///        limits.learned_max_superpoints (learned.first_pass_superpoints ignored). @throws WeightsError.
 std::shared_ptr<const CorrespondenceSource> make_learned_source(const RegistrationConfig& cfg);
+
+/// @brief The learned source's passes: with learned.first_pass_superpoints below limits.learned_max_superpoints,
+///        a first pass at that cap and the full pass after it (the pipeline runs the second only when the first
+///        pose is not valid, and skips it when neither cloud was cropped); otherwise make_learned_source's one.
+std::vector<std::shared_ptr<const CorrespondenceSource>> make_learned_sources(const RegistrationConfig& cfg);
 
 }  // namespace igasa

@@ -49,6 +49,11 @@ class CorrespondenceSource {
   /// @throws igasa::Error subclasses only for setup problems; data problems give an empty list.
   virtual PointMatches match(const PreparedCloud& src, const Descriptors& src_desc, const PreparedCloud& tgt,
                              const Descriptors& tgt_desc, const RegistrationConfig& cfg, Timings& timings) const = 0;
+  /// @brief Whether matching these two described clouds would repeat an earlier source's work exactly (the
+  ///        network's full pass on clouds its first pass saw whole): the pipeline then skips this source.
+  virtual bool repeats_earlier(const Descriptors& /*src_desc*/, const Descriptors& /*tgt_desc*/) const {
+    return false;
+  }
 };
 
 /// @brief A cloud prepared and described by every source of a pipeline (immutable, shareable).
