@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--filter", o.filter, "only pairs whose set/pair contains this text");
   app.add_option("--seed", o.seed, "seed of the re-pose and of every method's sampling")->capture_default_str();
-  app.add_option("--config", o.config_path, "igasa YAML configuration (features, voxel and threads are set per run)");
+  app.add_option("--config", o.config_path, "igasa YAML configuration (features, voxel and threads are set per run; default: the shipped object and outdoor_lidar presets for those kinds, the defaults otherwise)");
   app.add_option("--weights", o.weights_path, "weights file of the learned path");
   app.add_option("--ransac-iterations", o.ransac_iterations, "SampleConsensusPrerejective iterations")
       ->capture_default_str();

@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <tuple>
 
 #include "igasa/bench/methods.hpp"
 #include "igasa/bench/metrics.hpp"
@@ -278,17 +279,21 @@ int run_benchmark(const BenchmarkOptions& opt) {
     std::fprintf(stderr, "igasa_benchmark: no pairs found in the data folder(s)\n");
     return 2;
   }
-  // Object pairs run what a user runs on object scans (the shipped object preset) unless --config is given.
-  MethodParams object_base = base;
-  if (opt.config_path.empty() &&
-      std::any_of(pairs.begin(), pairs.end(), [](const PairSpec& p) { return p.kind == "object"; })) {
+  // Object and outdoor pairs run what a user runs on such scans (the shipped object and outdoor_lidar presets)
+  // unless --config is given.
+  MethodParams object_base = base, outdoor_base = base;
+  for (const auto& [kind, preset, dst] : {std::make_tuple("object", "object", &object_base),
+                                          std::make_tuple("outdoor", "outdoor_lidar", &outdoor_base)}) {
+    if (!opt.config_path.empty() ||
+        std::none_of(pairs.begin(), pairs.end(), [k = kind](const PairSpec& p) { return p.kind == k; }))
+      continue;
     try {
-      object_base.igasa = load_config("object");
+      dst->igasa = load_config(preset);
     } catch (const Error& e) {
       std::fprintf(stderr, "igasa_benchmark: config error: %s\n", e.what());
       return 2;
     }
-    if (!opt.weights_path.empty()) object_base.igasa.weights = opt.weights_path;
+    if (!opt.weights_path.empty()) dst->igasa.weights = opt.weights_path;
   }
   std::error_code ec;
   fs::create_directories(opt.out_dir, ec);
@@ -421,7 +426,7 @@ int run_benchmark(const BenchmarkOptions& opt) {
           progress.done(result_line(rec));
           continue;
         }
-        MethodParams p = spec.kind == "object" ? object_base : base;
+        MethodParams p = spec.kind == "object" ? object_base : spec.kind == "outdoor" ? outdoor_base : base;
         p.kind = spec.kind;
         p.voxel_m = voxel;
         progress.start(spec.set + "/" + spec.name + " " + m);
