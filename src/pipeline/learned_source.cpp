@@ -289,6 +289,11 @@ class LearnedSource : public CorrespondenceSource {
     return out;
   }
 
+  std::string pass_note() const override {
+    if (cap_ > 0) return "first pass on " + std::to_string(cap_) + " superpoints";
+    return follows_ > 0 ? "full pass" : "";
+  }
+
   bool repeats_earlier(const Descriptors& sd, const Descriptors& td) const override {
     if (follows_ == 0) return false;
     const auto& a = dynamic_cast<const LearnedDescriptors&>(sd);

@@ -543,9 +543,12 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   r = std::move(tried[best]);
   r.timings = std::move(all);
   for (std::size_t k = 0; k < run; ++k)
-    if (k != best && !skipped[k])
-      r.alternatives.push_back({sources_[k]->name(), tried[k].valid, tried[k].reason, tried[k].message,
-                                tried[k].overlap, tried[k].inlier_ratio, tried[k].T_target_source});
+    if (k != best && !skipped[k]) {
+      const std::string note = sources_[k]->pass_note();
+      r.alternatives.push_back({sources_[k]->name(), tried[k].valid, tried[k].reason,
+                                note.empty() ? tried[k].message : note + ": " + tried[k].message, tried[k].overlap,
+                                tried[k].inlier_ratio, tried[k].T_target_source});
+    }
   r.timings.total_s = seconds_since(t0);
   return r;
 }

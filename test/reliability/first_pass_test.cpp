@@ -63,6 +63,7 @@ TEST(FirstPass, AnInvalidFirstPassGivesWayToTheFullPass) {
   ASSERT_EQ(r.alternatives.size(), 1u);  // the first pass, not chosen
   EXPECT_EQ(r.alternatives[0].source, "learned");
   EXPECT_EQ(r.alternatives[0].reason, cropped.reason);
+  EXPECT_EQ(r.alternatives[0].message, "first pass on 250 superpoints: " + cropped.message);
   EXPECT_TRUE(r.alternatives[0].T_target_source.isApprox(cropped.T_target_source, 0.0));
   EXPECT_LT(rotation_error_deg(r.T_target_source, example().gt), 5.0);
 }

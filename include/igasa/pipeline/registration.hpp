@@ -54,6 +54,9 @@ class CorrespondenceSource {
   virtual bool repeats_earlier(const Descriptors& /*src_desc*/, const Descriptors& /*tgt_desc*/) const {
     return false;
   }
+  /// @brief Which pass of a source run in passes this is ("first pass on 1000 superpoints"; empty for a source
+  ///        run once): it prefixes the message of an outcome listed among the alternatives.
+  virtual std::string pass_note() const { return {}; }
 };
 
 /// @brief A cloud prepared and described by every source of a pipeline (immutable, shareable).
