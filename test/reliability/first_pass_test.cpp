@@ -66,6 +66,9 @@ TEST(FirstPass, AnInvalidFirstPassGivesWayToTheFullPass) {
   EXPECT_EQ(r.alternatives[0].message, "first pass on 250 superpoints: " + cropped.message);
   EXPECT_TRUE(r.alternatives[0].T_target_source.isApprox(cropped.T_target_source, 0.0));
   EXPECT_LT(rotation_error_deg(r.T_target_source, example().gt), 5.0);
+  RegistrationConfig two = learned(1500, 250);
+  two.num_threads = 2;
+  expect_same(run(two), r);  // both passes, whatever the thread count
 }
 
 TEST(FirstPass, AValidFirstPassIsTheResult) {
