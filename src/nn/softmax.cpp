@@ -12,32 +12,6 @@ namespace nn {
 
 namespace detail {
 namespace {
-// exp(x) for the x <= 0 of a max-subtracted softmax row (the row's tail; exp_nonpos_v below is its lanes): round
-// x log2(e) to n with the 1.5 * 2^23 trick, reduce r = x - n ln2 (two-part ln2), a degree-7 Taylor polynomial
-// on |r| <= ln2/2 (truncation < 1e-8 relative, i.e. within float rounding), then scale by 2^n through the
-// exponent bits. x <= -87.3 (masked -inf included) gives 0 exactly.
-__attribute__((always_inline)) inline float exp_nonpos(float xin) {
-  const float x = xin > -87.3f ? xin : -87.3f;  // keeps 2^n a normal float; the select below returns 0 there
-  const float t = x * 1.44269504088896341f + 12582912.f;
-  const float n = t - 12582912.f;
-  const float r = (x - n * 0.693145751953125f) - n * 1.42860682030941723212e-6f;
-  float p = 1.f / 5040.f;
-  p = p * r + 1.f / 720.f;
-  p = p * r + 1.f / 120.f;
-  p = p * r + 1.f / 24.f;
-  p = p * r + 1.f / 6.f;
-  p = p * r + 0.5f;
-  p = p * r + 1.f;
-  p = p * r + 1.f;
-  const std::int32_t e = (static_cast<std::int32_t>(n) + 127) << 23;
-  float scale;
-  std::memcpy(&scale, &e, sizeof scale);
-  return xin > -87.3f ? p * scale : 0.f;
-}
-
-// exp_nonpos on W lanes, with the same operations per lane as the scalar function (GCC contracts both alike), so an
-// entry gets the same bits in a lane as in the tail. GCC left the scalar loop unvectorised (the integer exponent,
-// the selects): on a 1500-node outdoor pair it was 10 % of the whole pipeline.
 template <typename V>
 struct IntLanes;
 template <>
@@ -53,6 +27,11 @@ struct IntLanes<V16> {
   typedef std::int32_t T __attribute__((vector_size(64)));
 };
 
+// exp(x) on W lanes for the x <= 0 of a max-subtracted softmax row: round x log2(e) to n with the 1.5 * 2^23 trick,
+// reduce r = x - n ln2 (two-part ln2), a degree-7 Taylor polynomial on |r| <= ln2/2 (truncation < 1e-8 relative,
+// i.e. within float rounding), then scale by 2^n through the exponent bits. x <= -87.3 (masked -inf included) gives
+// 0 exactly, and the clamp keeps 2^n a normal float. Written on vectors because GCC left the scalar loop
+// unvectorised (the integer exponent, the selects): on a 1500-node outdoor pair it was 10 % of the pipeline.
 template <typename V>
 __attribute__((always_inline)) inline void exp_nonpos_v(const V& xin, V& out) {
   using I = typename IntLanes<V>::T;
@@ -102,7 +81,15 @@ __attribute__((always_inline)) inline void softmax_row_w(float* r, std::int64_t 
     exp_nonpos_v<V>(v - mx, e);
     storev(r + j, e);
   }
-  for (; j < m; ++j) r[j] = exp_nonpos(r[j] - mx);
+  if (j < m) {  // the tail through the same lanes (padding -inf -> 0), so an entry's bits do not depend on its place
+    float buf[W];
+    for (int l = 0; l < W; ++l) buf[l] = j + l < m ? r[j + l] - mx : kNegInf;
+    V v, e;
+    loadv(v, buf);
+    exp_nonpos_v<V>(v, e);
+    storev(buf, e);
+    for (int l = 0; j + l < m; ++l) r[j + l] = buf[l];
+  }
   // Sixteen independent partial sums in a fixed order: vectorisable, and the same for any thread count.
   float acc[16] = {0.f};
   j = 0;
@@ -116,7 +103,11 @@ __attribute__((always_inline)) inline void softmax_row_w(float* r, std::int64_t 
 }
 }  // namespace
 
-float softmax_exp(float x) { return exp_nonpos(x); }
+float softmax_exp(float x) {
+  V4 e;
+  exp_nonpos_v<V4>(V4{} + x, e);
+  return e[0];
+}
 
 // Shared with the attention op: softmax of one row in place (mask entries already -inf), at the CPU's width.
 IGASA_WIDTH_VARIANTS(softmax_row, (float* r, std::int64_t m), (r, m))
