@@ -74,11 +74,9 @@ class LearnedSource : public CorrespondenceSource {
     // A scan far larger than the training crops (a dense LiDAR sweep, a whole room) keeps its central region for
     // the network: attention is quadratic in the superpoints. The other sources still see the whole cloud.
     const auto& mc = model_->config();
-    const double cell = v0 * std::ldexp(1.0, mc.minor_level);
-    d->cells = voxel_downsample(d->level0, cell).size();
     const std::size_t cap =
         cap_ > 0 ? cap_ : static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints));
-    d->level0 = crop_to_cells(d->level0, cell, cap);
+    d->level0 = crop_to_cells(d->level0, v0 * std::ldexp(1.0, mc.minor_level), cap, &d->cells);
     // Every pyramid level is a voxel grid of the previous one, so a non-empty level 0 gives non-empty levels.
     if (d->level0.empty())
       throw InputError("the cloud is too small for the learned model's pyramid (an empty level at voxel " +

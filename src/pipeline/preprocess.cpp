@@ -327,8 +327,10 @@ Pyramid build_pyramid(const Cloud& level0, double voxel0, int levels, double rad
 
 // Cells only grow with more points, so the count is found by bisection over prefixes of the points in distance
 // order (the cell count does not depend on order); ties in distance go to the lower index.
-Cloud crop_to_cells(const Cloud& pts, double cell, std::size_t cap) {
-  if (cap == 0 || voxel_downsample(pts, cell).size() <= cap) return pts;
+Cloud crop_to_cells(const Cloud& pts, double cell, std::size_t cap, std::size_t* cells) {
+  const std::size_t occupied = cap == 0 && !cells ? 0 : voxel_downsample(pts, cell).size();
+  if (cells) *cells = occupied;
+  if (cap == 0 || occupied <= cap) return pts;
   Eigen::Vector3f med;
   for (int a = 0; a < 3; ++a) {
     std::vector<float> c(pts.size());

@@ -55,6 +55,12 @@ TEST(CropToCells, KeepsTheCentralRegionUpToTheCapInOriginalOrder) {
   ASSERT_GT(voxel_downsample(c, 1.0).size(), 390u);
   EXPECT_EQ(crop_to_cells(c, 1.0, 0).size(), c.size());    // 0 = never crop
   EXPECT_EQ(crop_to_cells(c, 1.0, 400).size(), c.size());  // under the cap: unchanged
+  std::size_t cells = 0;
+  EXPECT_EQ(crop_to_cells(c, 1.0, 0, &cells).size(), c.size());
+  EXPECT_EQ(cells, voxel_downsample(c, 1.0).size());  // counted before any crop, with or without a cap
+  cells = 0;
+  crop_to_cells(c, 1.0, 100, &cells);
+  EXPECT_EQ(cells, voxel_downsample(c, 1.0).size());
   const Cloud k = crop_to_cells(c, 1.0, 100);
   ASSERT_FALSE(k.empty());
   EXPECT_LE(voxel_downsample(k, 1.0).size(), 100u);

@@ -23,7 +23,8 @@ Cloud voxel_downsample(const Cloud& in, double voxel, std::vector<int>* represen
 
 /// @brief The points of @p pts nearest to their per-axis median, as many as occupy at most @p cap cells of size
 ///        @p cell (m), in their original order; @p pts itself when it occupies at most @p cap cells or cap is 0.
-Cloud crop_to_cells(const Cloud& pts, double cell, std::size_t cap);
+///        @p cells, when given, receives the number of cells @p pts occupies (before the crop).
+Cloud crop_to_cells(const Cloud& pts, double cell, std::size_t cap, std::size_t* cells = nullptr);
 
 /// @brief Axis-aligned extent of a cloud (max - min per axis, m); zero for an empty cloud.
 Eigen::Vector3f extent(const Cloud& c);
