@@ -44,6 +44,7 @@ nlohmann::json to_json(const igasa::RegistrationResult& r) {
   j["runner_up_inliers"] = r.runner_up_inliers;
   j["half_turn_ratio"] = r.half_turn_ratio;
   j["symmetry_ratio"] = r.symmetry_ratio;
+  j["refit_ratio"] = r.refit_ratio;
   j["slide_ratio"] = r.slide_ratio;
   j["voxel_size_m"] = r.voxel_size;
   j["num_source_points"] = r.num_source_points;

@@ -703,140 +703,194 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
     r.timings.add("verification", seconds_since(tc));
   }
 
-  // Validation.
-  tc = Clock::now();
-  r.T_target_source = Tf;
+  // Validation. It runs a second time when the symmetry check replaces the pose by a turn that fits the geometry
+  // clearly better (at most once: a pose that is replaced again is Ambiguous).
   const double rin = cfg_.validation.inlier_factor * v;
-  double res_sum = 0;
-  for (const auto& m : cand) {
-    const double e = (Tf * m.p.cast<double>() - m.q.cast<double>()).norm();
-    if (e < rin) {
-      ++r.num_inliers;
-      res_sum += e;
-      int si = src.tree->nearest(m.p);
-      int ti = tgt.tree->nearest(m.q);
-      r.inliers.push_back({si, ti, m.weight});
-    }
-  }
-  r.inlier_ratio = static_cast<double>(r.num_inliers) / static_cast<double>(cand.size());
-  r.mean_inlier_residual = r.num_inliers ? res_sum / static_cast<double>(r.num_inliers) : 0.0;
-  int overlap_n = 0;
-  r.information = normalized_information(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, rin, &overlap_n);
-  r.overlap = static_cast<double>(overlap_n) / static_cast<double>(src.points.size());
-  const double min_eig =
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>>(r.information, Eigen::EigenvaluesOnly)
-          .eigenvalues()[0];
-  r.timings.add("validation", seconds_since(tc));
-
-  if (!Tf.matrix().allFinite()) return finish(FailureReason::NonFinite, "the estimated pose is not finite");
-  if (static_cast<int>(r.num_inliers) < cfg_.validation.min_inliers)
-    return finish(FailureReason::TooFewInliers, std::to_string(r.num_inliers) + " inliers within " + fmt(rin) +
-                                                    " m (need " + std::to_string(cfg_.validation.min_inliers) + ")");
-  if (r.inlier_ratio < cfg_.validation.min_inlier_ratio)
-    return finish(FailureReason::LowInlierRatio, "inlier ratio " + fmt(r.inlier_ratio) + " below " +
-                                                     fmt(cfg_.validation.min_inlier_ratio));
-  if (static_cast<double>(r.hypothesis_inliers) <
-      cfg_.validation.min_uniqueness * static_cast<double>(r.runner_up_inliers))
-    return finish(FailureReason::Ambiguous,
-                  "the pose is not unique: another hypothesis explains " + std::to_string(r.runner_up_inliers) +
-                      " other matches against " + std::to_string(r.hypothesis_inliers) +
-                      " (need a ratio >= " + fmt(cfg_.validation.min_uniqueness) + "; symmetric or repetitive scene?)");
-  if (!(min_eig >= cfg_.validation.min_information_eigenvalue))
-    return finish(FailureReason::DegenerateGeometry,
-                  "the overlap constrains the pose poorly (smallest normalized information eigenvalue " +
-                      fmt(min_eig) + " < " + fmt(cfg_.validation.min_information_eigenvalue) + ")");
-  if (!r.converged) return finish(FailureReason::NotConverged, "IGAR did not converge");
-
-  // Slide check, on a pose that passed everything else: the pose translated along its overlap onto repeated
-  // structure (a street's facades, shelves) and pulled in by ICP; a placement that aligns at least
-  // max_slide_ratio as many points precisely, both of all the source points and of those facing along its slide,
-  // means the geometry prefers, or does not rule out, another position: Ambiguous, pose kept. Either count alone
-  // misleads: on all points the surfaces parallel to the slide fit at every shift and favour whichever placement
-  // overlaps more; on the facing points alone a shift that lays one wall on another, with everything else off
-  // the target, can win. The four best starts get ICP on an even subsample of at most 500 source points, 10
-  // iterations a stage (wide capture, then the usual cap), and are ranked by their precise facing points in a
-  // sample of at most 500; the counts that decide are the best one's on every point and every facing point. A
-  // start that ICP brings back within 8 voxels and 15 deg of the pose has found the pose itself.
-  if (cfg_.validation.verify_slides) {
+  bool refitted = false;
+  std::size_t refit_from_support = 0;  // the replaced pose's support among the candidates
+  for (;;) {
     tc = Clock::now();
-    const double res = cfg_.validation.precision_factor * v;
-    const Cloud sub = even_subsample(src.points, 500);
-    const int iters = std::max(1, std::min(10, cfg_.icp.iterations));
-    int best_sub = -1, best_axis = 0;
-    Eigen::Isometry3d best_T = Tf;
-    const SlidePlan plan = slide_starts(src, tgt, Tf, rin, v, 4);
-    const Cloud facing_sub[2] = {even_subsample(plan.facing[0], 500), even_subsample(plan.facing[1], 500)};
-    for (const auto& st : plan.starts) {
-      Eigen::Isometry3d Th = st.second;
-      for (const double cap : {4.0, cfg_.icp.max_distance_factor}) {
-        const IcpResult icp =
-            point_to_plane_icp(sub, tgt.points, tgt.normals, *tgt.tree, Th, cap * v, iters, cfg_.icp.epsilon);
-        if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
-      }
-      if (translation_error(Th, Tf) < 8.0 * v && rotation_error_deg(Th, Tf) < 15.0) continue;
-      const int n = precise_points(facing_sub[st.first], tgt.points, tgt.normals, *tgt.tree, Th, v, res);
-      if (n > best_sub) best_sub = n, best_T = Th, best_axis = st.first;
-    }
-    if (best_sub >= 0) {
-      const Cloud& facing = plan.facing[best_axis];
-      const int own_f = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
-      const int n_f = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, best_T, v, res);
-      const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
-      const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, best_T, v, res);
-      r.slide_ratio = std::min(static_cast<double>(n_f) / static_cast<double>(std::max(1, own_f)),
-                               static_cast<double>(n) / static_cast<double>(std::max(1, own)));
-      if (r.slide_ratio >= cfg_.validation.max_slide_ratio) {
-        r.timings.add("slide", seconds_since(tc));
-        return finish(FailureReason::Ambiguous,
-                      "repeated structure: a pose slid " + fmt(translation_error(best_T, Tf)) +
-                          " m along the overlap aligns " + std::to_string(n) + " points precisely against the pose's " +
-                          std::to_string(own) + ", and " + std::to_string(n_f) + " of those facing along the slide " +
-                          "against " + std::to_string(own_f) + " (lesser ratio " + fmt(r.slide_ratio) +
-                          " >= validation.max_slide_ratio " + fmt(cfg_.validation.max_slide_ratio) + ")");
+    r.T_target_source = Tf;
+    r.num_inliers = 0;
+    r.inliers.clear();
+    double res_sum = 0;
+    for (const auto& m : cand) {
+      const double e = (Tf * m.p.cast<double>() - m.q.cast<double>()).norm();
+      if (e < rin) {
+        ++r.num_inliers;
+        res_sum += e;
+        int si = src.tree->nearest(m.p);
+        int ti = tgt.tree->nearest(m.q);
+        r.inliers.push_back({si, ti, m.weight});
       }
     }
-    r.timings.add("slide", seconds_since(tc));
-  }
+    r.inlier_ratio = static_cast<double>(r.num_inliers) / static_cast<double>(cand.size());
+    r.mean_inlier_residual = r.num_inliers ? res_sum / static_cast<double>(r.num_inliers) : 0.0;
+    int overlap_n = 0;
+    r.information = normalized_information(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, rin, &overlap_n);
+    r.overlap = static_cast<double>(overlap_n) / static_cast<double>(src.points.size());
+    const double min_eig =
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>>(r.information, Eigen::EigenvaluesOnly)
+            .eigenvalues()[0];
+    r.timings.add("validation", seconds_since(tc));
 
-  // Symmetry check, on a pose that passed everything else: a turn of it that ICP settles close to its start and
-  // that aligns nearly as many points precisely means the data do not decide between the two.
-  if (cfg_.validation.verify_symmetry) {
-    tc = Clock::now();
-    const double res = cfg_.validation.precision_factor * v;
-    const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
-    // ICP on an even subsample of at most 500 source points, 10 iterations a stage (the turns only need pulling in;
-    // the count that decides is on every point), and only for turns that already bring half the pose's overlap
-    // within 4 voxels: on a scene no turn fits this skips every ICP run.
-    const Cloud sub = even_subsample(src.points, 500);
-    auto near_count = [&](const Eigen::Isometry3d& T) {
-      const std::vector<int> nn = match_points(sub, *tgt.tree, T, 4.0 * v);
-      return static_cast<int>(std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; }));
-    };
-    const int own_near = near_count(Tf);
-    const int iters = std::max(1, std::min(10, cfg_.icp.iterations));
-    int best_n = 0;
-    double best_deg = 0;
-    for (const Eigen::Isometry3d& T0 : symmetry_turns(src.points, *tgt.tree, Tf, rin)) {
-      if (2 * near_count(T0) < own_near) continue;
-      // Wide capture first (4 voxels), then the usual cap; a turn that slides over 15 deg or 8 voxels away from
-      // its start has found another alignment (often the pose itself) and does not count.
-      Eigen::Isometry3d Th;
-      if (!pull_in(sub, tgt, T0, T0, 4.0 * v, iters, cfg_.icp.epsilon, v, &Th) ||
-          !pull_in(sub, tgt, T0, Th, cfg_.icp.max_distance_factor * v, iters, cfg_.icp.epsilon, v, &Th))
-        continue;
-      const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
-      if (n > best_n) best_n = n, best_deg = rotation_error_deg(Th, Tf);
-    }
-    r.symmetry_ratio = static_cast<double>(best_n) / static_cast<double>(std::max(1, own));
-    r.timings.add("symmetry", seconds_since(tc));
-    if (r.symmetry_ratio >= cfg_.validation.max_symmetry_ratio)
+    if (!Tf.matrix().allFinite()) return finish(FailureReason::NonFinite, "the estimated pose is not finite");
+    if (static_cast<int>(r.num_inliers) < cfg_.validation.min_inliers)
+      return finish(FailureReason::TooFewInliers, std::to_string(r.num_inliers) + " inliers within " + fmt(rin) +
+                                                      " m (need " + std::to_string(cfg_.validation.min_inliers) + ")");
+    if (r.inlier_ratio < cfg_.validation.min_inlier_ratio)
+      return finish(FailureReason::LowInlierRatio, "inlier ratio " + fmt(r.inlier_ratio) + " below " +
+                                                       fmt(cfg_.validation.min_inlier_ratio));
+    if (refitted && static_cast<double>(r.hypothesis_inliers) <
+                        cfg_.validation.min_uniqueness * static_cast<double>(refit_from_support))
       return finish(FailureReason::Ambiguous,
-                    "the geometry is symmetric: a pose turned " + fmt(best_deg) + " deg aligns " +
-                        std::to_string(best_n) + " points precisely against the pose's " + std::to_string(own) +
-                        " (ratio " + fmt(r.symmetry_ratio) + " >= validation.max_symmetry_ratio " +
-                        fmt(cfg_.validation.max_symmetry_ratio) + ")");
+                    "the matches and the geometry disagree: a pose turned away from the matches' fits " +
+                        fmt(r.refit_ratio) + " times as many points precisely, but only " +
+                        std::to_string(r.hypothesis_inliers) + " matches back it against the replaced pose's " +
+                        std::to_string(refit_from_support) + " (need a ratio >= " +
+                        fmt(cfg_.validation.min_uniqueness) + "); the pose returned is the geometry's");
+    if (static_cast<double>(r.hypothesis_inliers) <
+        cfg_.validation.min_uniqueness * static_cast<double>(r.runner_up_inliers))
+      return finish(FailureReason::Ambiguous,
+                    "the pose is not unique: another hypothesis explains " + std::to_string(r.runner_up_inliers) +
+                        " other matches against " + std::to_string(r.hypothesis_inliers) +
+                        " (need a ratio >= " + fmt(cfg_.validation.min_uniqueness) +
+                        "; symmetric or repetitive scene?)");
+    if (!(min_eig >= cfg_.validation.min_information_eigenvalue))
+      return finish(FailureReason::DegenerateGeometry,
+                    "the overlap constrains the pose poorly (smallest normalized information eigenvalue " +
+                        fmt(min_eig) + " < " + fmt(cfg_.validation.min_information_eigenvalue) + ")");
+    if (!r.converged) return finish(FailureReason::NotConverged, "IGAR did not converge");
+
+    // Slide check, on a pose that passed everything else: the pose translated along its overlap onto repeated
+    // structure (a street's facades, shelves) and pulled in by ICP; a placement that aligns at least
+    // max_slide_ratio as many points precisely, both of all the source points and of those facing along its slide,
+    // means the geometry prefers, or does not rule out, another position: Ambiguous, pose kept. Either count alone
+    // misleads: on all points the surfaces parallel to the slide fit at every shift and favour whichever placement
+    // overlaps more; on the facing points alone a shift that lays one wall on another, with everything else off
+    // the target, can win. The four best starts get ICP on an even subsample of at most 500 source points, 10
+    // iterations a stage (wide capture, then the usual cap), and are ranked by their precise facing points in a
+    // sample of at most 500; the counts that decide are the best one's on every point and every facing point. A
+    // start that ICP brings back within 8 voxels and 15 deg of the pose has found the pose itself.
+    if (cfg_.validation.verify_slides) {
+      tc = Clock::now();
+      const double res = cfg_.validation.precision_factor * v;
+      const Cloud sub = even_subsample(src.points, 500);
+      const int iters = std::max(1, std::min(10, cfg_.icp.iterations));
+      int best_sub = -1, best_axis = 0;
+      Eigen::Isometry3d best_T = Tf;
+      const SlidePlan plan = slide_starts(src, tgt, Tf, rin, v, 4);
+      const Cloud facing_sub[2] = {even_subsample(plan.facing[0], 500), even_subsample(plan.facing[1], 500)};
+      for (const auto& st : plan.starts) {
+        Eigen::Isometry3d Th = st.second;
+        for (const double cap : {4.0, cfg_.icp.max_distance_factor}) {
+          const IcpResult icp =
+              point_to_plane_icp(sub, tgt.points, tgt.normals, *tgt.tree, Th, cap * v, iters, cfg_.icp.epsilon);
+          if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
+        }
+        if (translation_error(Th, Tf) < 8.0 * v && rotation_error_deg(Th, Tf) < 15.0) continue;
+        const int n = precise_points(facing_sub[st.first], tgt.points, tgt.normals, *tgt.tree, Th, v, res);
+        if (n > best_sub) best_sub = n, best_T = Th, best_axis = st.first;
+      }
+      if (best_sub >= 0) {
+        const Cloud& facing = plan.facing[best_axis];
+        const int own_f = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
+        const int n_f = precise_points(facing, tgt.points, tgt.normals, *tgt.tree, best_T, v, res);
+        const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
+        const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, best_T, v, res);
+        r.slide_ratio = std::min(static_cast<double>(n_f) / static_cast<double>(std::max(1, own_f)),
+                                 static_cast<double>(n) / static_cast<double>(std::max(1, own)));
+        if (r.slide_ratio >= cfg_.validation.max_slide_ratio) {
+          r.timings.add("slide", seconds_since(tc));
+          return finish(FailureReason::Ambiguous,
+                        "repeated structure: a pose slid " + fmt(translation_error(best_T, Tf)) +
+                            " m along the overlap aligns " + std::to_string(n) +
+                            " points precisely against the pose's " +
+                            std::to_string(own) + ", and " + std::to_string(n_f) + " of those facing along the slide " +
+                            "against " + std::to_string(own_f) + " (lesser ratio " + fmt(r.slide_ratio) +
+                            " >= validation.max_slide_ratio " + fmt(cfg_.validation.max_slide_ratio) + ")");
+        }
+      }
+      r.timings.add("slide", seconds_since(tc));
+    }
+
+    // Symmetry check, on a pose that passed everything else: a turn of it that ICP settles close to its start and
+    // that aligns nearly as many points precisely means the data do not decide between the two.
+    if (cfg_.validation.verify_symmetry) {
+      tc = Clock::now();
+      const double res = cfg_.validation.precision_factor * v;
+      const int own = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Tf, v, res);
+      // ICP on an even subsample of at most 500 source points, 10 iterations a stage (the turns only need pulling in;
+      // the count that decides is on every point), and only for turns that already bring half the pose's overlap
+      // within 4 voxels: on a scene no turn fits this skips every ICP run.
+      const Cloud sub = even_subsample(src.points, 500);
+      auto near_count = [&](const Eigen::Isometry3d& T) {
+        const std::vector<int> nn = match_points(sub, *tgt.tree, T, 4.0 * v);
+        return static_cast<int>(std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; }));
+      };
+      const int own_near = near_count(Tf);
+      const int iters = std::max(1, std::min(10, cfg_.icp.iterations));
+      auto near_pose = [&](const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
+        return rotation_error_deg(A, B) <= 15.0 && translation_error(A, B) <= 8.0 * v;
+      };
+      int best_n = 0, fit_n = 0;
+      double best_deg = 0;
+      Eigen::Isometry3d fit_T = Tf;
+      for (const Eigen::Isometry3d& T0 : symmetry_turns(src.points, *tgt.tree, Tf, rin)) {
+        if (2 * near_count(T0) < own_near) continue;
+        // Wide capture first (4 voxels), then the usual cap. A turn that stays within 15 deg and 8 voxels of its
+        // start is the pose's turned copy: fitting nearly as well, it makes the pose ambiguous. One that slides
+        // further has found another alignment: when that is not the pose itself and fits clearly better (on a
+        // small object, a few voxels across, the matches can agree on a wrong turn), it replaces the pose.
+        Eigen::Isometry3d Th = T0;
+        bool held = true;
+        for (const double cap : {4.0, cfg_.icp.max_distance_factor}) {
+          const IcpResult icp =
+              point_to_plane_icp(sub, tgt.points, tgt.normals, *tgt.tree, Th, cap * v, iters, cfg_.icp.epsilon);
+          if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
+          held = held && near_pose(Th, T0);
+        }
+        if (!Th.matrix().allFinite() || near_pose(Th, Tf)) continue;
+        const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
+        if (held && n > best_n) best_n = n, best_deg = rotation_error_deg(Th, Tf);
+        if (n > fit_n) fit_n = n, fit_T = Th;
+      }
+      r.symmetry_ratio = static_cast<double>(best_n) / static_cast<double>(std::max(1, own));
+      const double fit_ratio = static_cast<double>(fit_n) / static_cast<double>(std::max(1, own));
+      if (!refitted) r.refit_ratio = fit_ratio;
+      if (fit_n > 0 && fit_ratio >= cfg_.validation.min_precision_ratio) {
+        if (refitted) {
+          r.timings.add("symmetry", seconds_since(tc));
+          return finish(FailureReason::Ambiguous,
+                        "the geometry does not settle: the pose that replaced the matches' is bettered again by one "
+                        "turned " + fmt(rotation_error_deg(fit_T, Tf)) + " deg (" + std::to_string(fit_n) +
+                            " points aligned precisely against " + std::to_string(own) + ")");
+        }
+        // The turn's polish on every point, as the pose's own ICP; its support among the candidates then decides
+        // validity against the replaced pose's (as for a half-turn), so the switch alone never makes it valid.
+        const IcpResult icp = point_to_plane_icp(src.points, tgt.points, tgt.normals, *tgt.tree, fit_T,
+                                                 cfg_.icp.max_distance_factor * v, std::max(1, cfg_.icp.iterations),
+                                                 cfg_.icp.epsilon);
+        if (icp.iterations > 0 && icp.T.matrix().allFinite() && near_pose(icp.T, fit_T)) fit_T = icp.T;
+        refit_from_support = std::max(r.hypothesis_inliers,
+                                      static_cast<std::size_t>(count_inliers(cand, Tf, sp.inlier_radius)));
+          r.hypothesis_inliers = static_cast<std::size_t>(count_inliers(cand, fit_T, sp.inlier_radius));
+        r.symmetry_ratio = 0.0;
+        Tf = fit_T;
+        refitted = true;
+        r.timings.add("symmetry", seconds_since(tc));
+        continue;
+      }
+      r.timings.add("symmetry", seconds_since(tc));
+      if (r.symmetry_ratio >= cfg_.validation.max_symmetry_ratio)
+        return finish(FailureReason::Ambiguous,
+                      "the geometry is symmetric: a pose turned " + fmt(best_deg) + " deg aligns " +
+                          std::to_string(best_n) + " points precisely against the pose's " + std::to_string(own) +
+                          " (ratio " + fmt(r.symmetry_ratio) + " >= validation.max_symmetry_ratio " +
+                          fmt(cfg_.validation.max_symmetry_ratio) + ")");
+    }
+    return finish(FailureReason::None, "ok");
   }
-  return finish(FailureReason::None, "ok");
 }
 
 }  // namespace igasa

@@ -262,6 +262,50 @@ TEST(Pipeline, SymmetryCheckFlagsASymmetricObject) {
   EXPECT_LT(room.symmetry_ratio, c.validation.max_symmetry_ratio);
 }
 
+// validation.verify_symmetry on an object that no turn fits: when more matches agree on the object turned 90 deg
+// about its long axis (30 %) than on the truth (20 %), a turn of that pose settles (under ICP) on the true
+// alignment, which fits clearly more points precisely, and replaces it; the matches back the replacement with
+// fewer than the replaced pose's, so the result is the true pose flagged Ambiguous. Off, the wrong pose is
+// returned valid. Matches at the truth stay valid with nothing replaced.
+TEST(Pipeline, SymmetryCheckReplacesAPoseTheGeometryFitsWorse) {
+  std::mt19937 r1(15), r2(16);
+  Cloud a, b;
+  for (std::mt19937* rng : {&r1, &r2}) {
+    Cloud& o = rng == &r1 ? a : b;
+    test::add_box(o, {0.f, 0.f, 0.2f}, {0.5f, 0.25f, 0.2f}, 0.01f, *rng, false);
+    test::add_cylinder(o, {0.3f, 0.1f, 0.4f}, 0.08f, 0.3f, 0.01f, *rng);
+    test::add_box(o, {-0.35f, -0.35f, 0.1f}, {0.1f, 0.1f, 0.1f}, 0.01f, *rng, false);
+  }
+  test::add_noise(a, 0.002f, 17);
+  test::add_noise(b, 0.002f, 18);
+  const Eigen::Isometry3d gt = test::random_pose(19, 1.0);  // maps src into tgt
+  const Cloud src = test::transform(a, gt.inverse());
+  Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();  // 90 deg about the object's long axis (x, target frame)
+  turn.linear() = Eigen::AngleAxisd(0.5 * 3.14159265358979, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  turn.translation() = Eigen::Vector3d(0, 0, 0.2) - turn.linear() * Eigen::Vector3d(0, 0, 0.2);
+  const Eigen::Isometry3d wrong = turn * gt;
+  RegistrationConfig c = cfg();
+  c.validation.verify_slides = false;  // it also rejects this wrong pose (a shift fits better); the test is of the turns
+  const auto misled = std::make_shared<ThinSource>(gt, wrong, 0.2, 0.3);
+  const RegistrationResult off = Pipeline(c, {misled}).align(src, b);
+  ASSERT_TRUE(off.valid) << off.message;
+  ASSERT_GT(rotation_error_deg(off.T_target_source, gt), 45.0);
+  EXPECT_EQ(off.refit_ratio, 0.0);
+  c.validation.verify_symmetry = true;
+  const RegistrationResult on = Pipeline(c, {misled}).align(src, b);
+  EXPECT_FALSE(on.valid);
+  EXPECT_EQ(on.reason, FailureReason::Ambiguous) << on.message;
+  EXPECT_NE(on.message.find("the matches and the geometry disagree"), std::string::npos) << on.message;
+  EXPECT_GE(on.refit_ratio, c.validation.min_precision_ratio);
+  EXPECT_LT(rotation_error_deg(on.T_target_source, gt), 2.0);
+  EXPECT_LT(translation_error(on.T_target_source, gt), 0.02);
+
+  const RegistrationResult right = Pipeline(c, {std::make_shared<OracleSource>(gt, 0.5)}).align(src, b);
+  ASSERT_TRUE(right.valid) << right.message;
+  EXPECT_LT(right.refit_ratio, c.validation.min_precision_ratio);
+  EXPECT_LT(rotation_error_deg(right.T_target_source, gt), 2.0);
+}
+
 // An uncontested but thin seeding (3.5 % of the candidates back a pose turned 170 deg about the vertical through the
 // overlap, 1.5 % back the truth): with validation.half_turn_below_ratio 0 only contested seedings get the half-turn
 // check and the wrong pose is returned valid; at the default the check runs, a turn of the pose aligns clearly more

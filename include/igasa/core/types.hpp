@@ -96,6 +96,9 @@ struct RegistrationResult {
   /// precisely aligned points of the best symmetric turn of the final pose over the pose's own
   /// (validation.verify_symmetry; 0 = not tested, or no turn fitted); from max_symmetry_ratio on it is Ambiguous
   double symmetry_ratio = 0.0;
+  /// precisely aligned points of the best turn of the matches' pose that ICP settled on another alignment, over
+  /// that pose's (validation.verify_symmetry; 0 = none found); from min_precision_ratio on it replaced the pose
+  double refit_ratio = 0.0;
   /// precisely aligned points of the best placement of the final pose slid along its overlap over the pose's own,
   /// the lesser of the ratios on all points and on those facing along the slide (validation.verify_slides; 0 = not
   /// tested, or no slide fitted); from max_slide_ratio on it is Ambiguous

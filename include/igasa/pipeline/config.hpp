@@ -84,11 +84,13 @@ struct ValidationConfig {
   /// candidates (0 = contested seedings only): a few percent of matches can agree on a turned copy by chance.
   double half_turn_below_ratio = 0.05;
   double precision_factor = 0.2;  ///< "precisely aligned": point-to-plane residual below this many voxels
-  double min_precision_ratio = 1.5;  ///< precise points a half-turn needs, over the pose's, to replace it
+  double min_precision_ratio = 1.5;  ///< precise points a half-turn or a turn needs, over the pose's, to replace it
   /// Before accepting a pose, turn it about the three principal axes of its overlap by 90, 120, 180, 240 and 270 deg
   /// and let ICP pull each turn in: when one fits the geometry nearly as precisely as the pose (a symmetric
-  /// object), the pose is not determined by the data and the result is Ambiguous. Off by default (up to 30 ICP runs,
-  /// about a second on room-size clouds); config/object.yaml turns it on.
+  /// object), the pose is not determined by the data and the result is Ambiguous. A turn that ICP settles on some
+  /// other alignment (not the pose) with min_precision_ratio as many precise points replaces the pose, whose
+  /// support among the candidates then decides validity (the matches of a small object can agree on a wrong turn).
+  /// Off by default (up to 30 ICP runs, about a second on room-size clouds); config/object.yaml turns it on.
   bool verify_symmetry = false;
   double max_symmetry_ratio = 0.8;  ///< precise points of the best turn over the pose's from which it is ambiguous
   /// Before accepting a pose, slide it along the two longest axes of its overlap (every 4 voxels, as far as the
