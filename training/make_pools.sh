@@ -44,7 +44,8 @@ synth_outdoor_far|outdoor|6161|0|240|--overlap-min 0.25 --overlap-max 0.6
 synth_outdoor_far_val|outdoor|7373|0|8|--overlap-min 0.25 --overlap-max 0.6
 synth_object|object|9191|0|400|
 synth_object_val|object|9292|0|12|
-synth_object2|object|9595|0|401|"
+synth_object2|object|9595|0|401|
+synth_object3|object|9696|0|800|"
 
 if [ "$list" -eq 1 ] || [ ${#pools[@]} -eq 0 ]; then
   echo "$specs" | awk -F'|' '{printf "%-22s %-7s seed %-5s pairs %4d from %5d  %s\n", $1, $2, $3, $5, $4, $6}'
@@ -59,7 +60,7 @@ for p in "${pools[@]}"; do
     indoor) want+=(synth_val_lowov synth_train2 synth_train3 synth_train7 synth_train9) ;;
     lineage) want+=(synth_train4 synth_train5 synth_train6) ;;
     outdoor) want+=(synth_outdoor synth_outdoor_val synth_outdoor_far synth_outdoor_far_val) ;;
-    object) want+=(synth_object synth_object_val synth_object2) ;;
+    object) want+=(synth_object synth_object_val synth_object2 synth_object3) ;;
     *) echo "$specs" | cut -d'|' -f1 | grep -qx "$p" || { echo "unknown pool: $p (--list)" >&2; exit 1; }
        want+=("$p") ;;
   esac
