@@ -24,3 +24,5 @@ validation:
   min_inliers: 10
   min_inlier_ratio: 0.02
   min_uniqueness: 1.5
+learned:
+  coarse_pass_factor: 2  # one more pass at 2x the network's voxel when a cropped pass gives no valid pose (README, "Large and odd input")

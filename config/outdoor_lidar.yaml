@@ -4,6 +4,7 @@ voxel_size: 0.3         # m
 features: hybrid        # fpfh | learned | hybrid (hybrid: learned first, FPFH only when that pose is not valid)
 weights: igasa_outdoor.safetensors  # used by learned / hybrid; a bare name is looked up in the shipped weights folder
 learned:
+  coarse_pass_factor: 2  # one more pass at 2x the network's voxel when a cropped pass gives no valid pose: outdoor gate 67/67 instead of 65/67 (training/LOG.md session 24)
   first_pass_superpoints: 1000  # the network on 1000 superpoints first, on 1500 (limits) only when that pose is not valid: half the time on close scans (training/LOG.md session 23)
 fpfh:
   normal_radius_factor: 2.0

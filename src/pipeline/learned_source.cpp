@@ -49,11 +49,13 @@ class LearnedSource : public CorrespondenceSource {
  public:
   /// @param scale model-voxel / configured-voxel (unitless): clouds are multiplied by it before the network and the
   ///        matches divided by it after, i.e. the network runs at the configured geometry (allow_geometry_override).
-  /// @param cap superpoints per cloud (0: limits.learned_max_superpoints); @param follows the cap of a first pass
-  ///        this pass follows (0: none), whose work it repeats when neither cloud has more superpoints than that.
+  /// @param cap superpoints per cloud (0: limits.learned_max_superpoints); @param follows the cap of an earlier pass
+  ///        this pass follows (0: none), whose work it repeats (or, coarsened, need not redo) when neither cloud
+  ///        had more superpoints than that there. @param coarsen runs the network at this many times its voxel
+  ///        (1: at the geometry of @p scale). @param named: a later pass follows this one (its results say so).
   explicit LearnedSource(std::shared_ptr<const model::Model> m, double scale = 1.0, std::size_t cap = 0,
-                         std::size_t follows = 0)
-      : model_(std::move(m)), scale_(scale), cap_(cap), follows_(follows) {}
+                         std::size_t follows = 0, double coarsen = 1.0, bool named = false)
+      : model_(std::move(m)), scale_(scale), cap_(cap), follows_(follows), coarsen_(coarsen), named_(named) {}
   std::string name() const override { return "learned"; }
 
   std::shared_ptr<const Descriptors> describe(const PreparedCloud& c, const RegistrationConfig& cfg,
@@ -62,21 +64,29 @@ class LearnedSource : public CorrespondenceSource {
     auto d = std::make_shared<LearnedDescriptors>();
     // The pipeline has voxelized the cloud already; at the model's voxel size that is level 0 (before the stride rule).
     const double v0 = model_->config().voxel_size;
-    if (scale_ != 1.0) {
+    const double sc = net_scale();
+    if (sc != 1.0) {
       // The network is scale-covariant: running it on the cloud scaled by v0 / voxel is running it at `voxel`.
       Cloud scaled(c.points.size());
-      for (std::size_t i = 0; i < scaled.size(); ++i) scaled[i] = c.points[i] * static_cast<float>(scale_);
-      d->level0 = model_->stride_cap(std::fabs(c.voxel * scale_ - v0) < 1e-9 * v0 ? std::move(scaled)
-                                                                               : voxel_downsample(scaled, v0));
+      for (std::size_t i = 0; i < scaled.size(); ++i) scaled[i] = c.points[i] * static_cast<float>(sc);
+      d->level0 = model_->stride_cap(std::fabs(c.voxel * sc - v0) < 1e-9 * v0 ? std::move(scaled)
+                                                                           : voxel_downsample(scaled, v0));
     } else {
       d->level0 = model_->stride_cap(c.voxel == v0 ? c.points : voxel_downsample(c.raw, v0));
     }
     // A scan far larger than the training crops (a dense LiDAR sweep, a whole room) keeps its central region for
     // the network: attention is quadratic in the superpoints. The other sources still see the whole cloud.
     const auto& mc = model_->config();
+    const double cell = v0 * std::ldexp(1.0, mc.minor_level);
     const std::size_t cap =
         cap_ > 0 ? cap_ : static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints));
-    d->level0 = crop_to_cells(d->level0, v0 * std::ldexp(1.0, mc.minor_level), cap, &d->cells);
+    d->level0 = crop_to_cells(d->level0, cell, cap, &d->cells);
+    if (coarsen_ != 1.0) {
+      // Whether the earlier pass cropped this cloud: its superpoints at that pass's geometry (the skip's count).
+      Cloud fine(c.points.size());
+      for (std::size_t i = 0; i < fine.size(); ++i) fine[i] = c.points[i] * static_cast<float>(scale_);
+      d->cells = voxel_downsample(fine, cell).size();
+    }
     // Every pyramid level is a voxel grid of the previous one, so a non-empty level 0 gives non-empty levels.
     if (d->level0.empty())
       throw InputError("the cloud is too small for the learned model's pyramid (an empty level at voxel " +
@@ -276,8 +286,8 @@ class LearnedSource : public CorrespondenceSource {
     }
     PointMatches out;
     for (const auto& p : per) out.insert(out.end(), p.begin(), p.end());
-    if (scale_ != 1.0) {
-      const float inv = static_cast<float>(1.0 / scale_);
+    if (net_scale() != 1.0) {
+      const float inv = static_cast<float>(1.0 / net_scale());
       for (auto& m : out) {
         m.p *= inv;
         m.q *= inv;
@@ -289,7 +299,8 @@ class LearnedSource : public CorrespondenceSource {
 
   std::string pass_note() const override {
     if (cap_ > 0) return "first pass on " + std::to_string(cap_) + " superpoints";
-    return follows_ > 0 ? "full pass" : "";
+    if (coarsen_ != 1.0) return "pass at " + fmt_factor(coarsen_) + "x the network's voxel";
+    return follows_ > 0 || named_ ? "full pass" : "";
   }
 
   bool repeats_earlier(const Descriptors& sd, const Descriptors& td) const override {
@@ -300,9 +311,20 @@ class LearnedSource : public CorrespondenceSource {
   }
 
  private:
+  /// cloud multiplier before the network: the configured geometry's, coarsened
+  double net_scale() const { return coarsen_ != 1.0 ? scale_ / coarsen_ : scale_; }
+  static std::string fmt_factor(double f) {
+    std::string t = std::to_string(f);
+    t.erase(t.find_last_not_of('0') + 1);
+    if (!t.empty() && t.back() == '.') t.pop_back();
+    return t;
+  }
+
   std::shared_ptr<const model::Model> model_;
   double scale_ = 1.0;
   std::size_t cap_ = 0, follows_ = 0;
+  double coarsen_ = 1.0;
+  bool named_ = false;
 };
 
 // A bare file name (no '/') is looked up like the default file: $IGASA_WEIGHTS_DIR, the installed weights folder,
@@ -336,8 +358,14 @@ std::vector<std::shared_ptr<const CorrespondenceSource>> make_learned_sources(co
   if (std::fabs(scale - 1.0) < 1e-12) scale = 1.0;
   const auto first = static_cast<std::size_t>(std::max(0, cfg.learned.first_pass_superpoints));
   const auto full = static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints));
-  if (first == 0 || (full > 0 && first >= full)) return {std::make_shared<LearnedSource>(std::move(m), scale)};
-  return {std::make_shared<LearnedSource>(m, scale, first), std::make_shared<LearnedSource>(m, scale, 0, first)};
+  // The coarse pass only makes sense after a pass that may crop.
+  const bool coarse = cfg.learned.coarse_pass_factor > 1.0 && full > 0;
+  std::vector<std::shared_ptr<const CorrespondenceSource>> out;
+  const bool two = first > 0 && (full == 0 || first < full);
+  if (two) out.push_back(std::make_shared<LearnedSource>(m, scale, first));
+  out.push_back(std::make_shared<LearnedSource>(m, scale, 0, two ? first : 0, 1.0, coarse));
+  if (coarse) out.push_back(std::make_shared<LearnedSource>(m, scale, 0, full, cfg.learned.coarse_pass_factor));
+  return out;
 }
 
 std::shared_ptr<const CorrespondenceSource> make_learned_source(const RegistrationConfig& cfg) {

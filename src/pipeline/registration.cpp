@@ -542,9 +542,15 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
   Timings all = r.timings;
   r = std::move(tried[best]);
   r.timings = std::move(all);
+  // A pass's note tells it from the other passes of its source that ran (none ran: the plain message).
+  const auto passes_run = [&](const std::string& name) {
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < run; ++k) n += !skipped[k] && sources_[k]->name() == name;
+    return n;
+  };
   for (std::size_t k = 0; k < run; ++k)
     if (k != best && !skipped[k]) {
-      const std::string note = sources_[k]->pass_note();
+      const std::string note = passes_run(sources_[k]->name()) > 1 ? sources_[k]->pass_note() : std::string();
       r.alternatives.push_back({sources_[k]->name(), tried[k].valid, tried[k].reason,
                                 note.empty() ? tried[k].message : note + ": " + tried[k].message, tried[k].overlap,
                                 tried[k].inlier_ratio, tried[k].T_target_source});

@@ -105,8 +105,17 @@ TEST(SharedData, ClassicalAndDefaultPathsRegisterTheRealPairsAndValidAgrees) {
       EXPECT_EQ(h.valid, success(h)) << p.dir << ": default path, pose from " << h.source << ": "
                                      << to_string(h.reason) << " " << h.message;
     }
-    // hybrid_fallback: FPFH runs (and is listed) only when the learned pose is not valid
-    EXPECT_EQ(h.alternatives.size(), h.source == "learned" && h.valid ? 0u : 1u) << p.dir;
+    // hybrid_fallback: FPFH runs (and is listed, when not chosen) only when no learned pass gave a valid pose; the
+    // network's earlier passes on a cropped cloud are listed too, each named by its note
+    std::size_t fpfh_listed = 0, learned_listed = 0;
+    for (const auto& a : h.alternatives) (a.source == "fpfh" ? fpfh_listed : learned_listed) += 1;
+    EXPECT_EQ(fpfh_listed + (h.source == "fpfh"), h.source == "learned" && h.valid ? 0u : 1u) << p.dir;
+    if (learned_listed + (h.source == "learned") > 1)
+      for (const auto& a : h.alternatives) {
+        if (a.source == "learned") {
+          EXPECT_NE(a.message.find(" pass"), std::string::npos) << p.dir << ": " << a.message;
+        }
+      }
     learned_chosen += h.source == "learned";
   }
   EXPECT_GT(learned_chosen, 0);

@@ -22,6 +22,7 @@ RegistrationConfig learned(long long cap, int first) {
   c.num_threads = 1;
   c.limits.learned_max_superpoints = cap;
   c.learned.first_pass_superpoints = first;
+  c.learned.coarse_pass_factor = 0;  // the passes under test only (CoarsePass below sets it)
   return c;
 }
 
@@ -98,4 +99,56 @@ TEST(FirstPass, ConfigKeyParsesAndOutOfRangeIsAnError) {
   EXPECT_EQ(parse_config("learned:\n  first_pass_superpoints: 1000\n").learned.first_pass_superpoints, 1000);
   EXPECT_THROW(parse_config("learned:\n  first_pass_superpoints: -1\n"), ConfigError);
   EXPECT_THROW(parse_config("learned:\n  first_pass_superpoints: 8\n"), ConfigError);
+}
+
+// learned.coarse_pass_factor: after a pass that cropped a cloud and gave no valid pose, the network runs once more
+// on the whole clouds at that many times its voxel.
+TEST(CoarsePass, AddedAfterTheFullPassOnlyWhenThatPassMayCrop) {
+  RegistrationConfig c = learned(1500, 0);
+  c.learned.coarse_pass_factor = 2;
+  EXPECT_EQ(make_learned_sources(c).size(), 2u);
+  c.learned.first_pass_superpoints = 1000;
+  EXPECT_EQ(make_learned_sources(c).size(), 3u);
+  c.limits.learned_max_superpoints = 0;  // nothing is cropped at the full pass
+  EXPECT_EQ(make_learned_sources(c).size(), 2u);
+}
+
+// At 250 superpoints the example pair's full pass is cropped and ambiguous; the pass at 1.5 times the voxel gives
+// the true pose, which replaces the cropped one (listed, with its note, as the alternative). (At 2x this small
+// pair keeps too few points: ambiguous, 26 against 18; the coarse pass is meant for clouds far over the cap.)
+TEST(CoarsePass, AnInvalidCroppedPassGivesWayToTheCoarsePass) {
+  const RegistrationResult cropped = run(learned(250, 0));
+  ASSERT_FALSE(cropped.valid);
+  RegistrationConfig c = learned(250, 0);
+  c.learned.coarse_pass_factor = 1.5;
+  const RegistrationResult r = run(c);
+  EXPECT_TRUE(r.valid) << r.message;
+  EXPECT_LT(rotation_error_deg(r.T_target_source, example().gt), 5.0);
+  ASSERT_EQ(r.alternatives.size(), 1u);
+  EXPECT_EQ(r.alternatives[0].message, "full pass: " + cropped.message);
+  EXPECT_TRUE(r.alternatives[0].T_target_source.isApprox(cropped.T_target_source, 0.0));
+  RegistrationConfig two = c;
+  two.num_threads = 2;
+  expect_same(run(two), r);
+}
+
+TEST(CoarsePass, NotRunWhenNoCloudWasCropped) {
+  // The random-init tiny model's pose is not valid, but neither cloud has 100000 superpoints: the coarse pass is
+  // not due (no second "learned" result).
+  RegistrationConfig one = learned(100000, 0), two = learned(100000, 0);
+  one.weights = two.weights = kTinyModel;
+  two.learned.coarse_pass_factor = 2;
+  const RegistrationResult whole = run(one);
+  ASSERT_FALSE(whole.valid);
+  const RegistrationResult r = run(two);
+  expect_same(r, whole);
+  EXPECT_TRUE(r.alternatives.empty());
+}
+
+TEST(CoarsePass, ConfigKeyParsesAndOutOfRangeIsAnError) {
+  EXPECT_EQ(RegistrationConfig{}.learned.coarse_pass_factor, 2.0);
+  EXPECT_EQ(parse_config("learned:\n  coarse_pass_factor: 0\n").learned.coarse_pass_factor, 0.0);
+  EXPECT_EQ(parse_config("learned:\n  coarse_pass_factor: 2\n").learned.coarse_pass_factor, 2.0);
+  EXPECT_THROW(parse_config("learned:\n  coarse_pass_factor: 1\n"), ConfigError);
+  EXPECT_THROW(parse_config("learned:\n  coarse_pass_factor: -2\n"), ConfigError);
 }

@@ -39,6 +39,12 @@ struct LearnedConfig {
   /// only when that pose is not valid. 0 = off (one pass). Attention is O(N^2): 1000 of 1500 halves an outdoor
   /// sweep's time (outdoor_lidar.yaml, training/LOG.md session 23)
   int first_pass_superpoints = 0;
+  /// a last pass of the network at this many times its voxel (unitless, 0 = off, else > 1) when the pass at
+  /// limits.learned_max_superpoints cropped a cloud and its pose is not valid: more of each scan at a coarser
+  /// geometry instead of each scan's central region (the crops of two scans taken apart may barely overlap).
+  /// At 2 the outdoor gate registered 67 of 67 runs instead of 65 (valid 65 vs 62, none wrong); it never ran on
+  /// the indoor gate's fragments, which are not cropped (training/LOG.md session 24)
+  double coarse_pass_factor = 2.0;
 };
 
 /// @brief Compatibility-graph seeding (T_init) and the paper's geometric top-k.
