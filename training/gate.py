@@ -35,7 +35,8 @@ candidate wins iff (successes on D, mean IR on D) is lexicographically greater t
 counted as higher only when it exceeds by > --ir-margin (0.005). The reference is the shipped file; with nothing
 shipped it is the random-init network (an untrained net must never be shipped). A candidate that also fails to beat
 random-init, has any weights error (CLI exit 3), or was evaluated with --limit (unless --allow-limited-promote)
-is never promoted. --promote copies the candidate to weights/igasa_<kind>.safetensors only on a win and appends
+is never promoted, and so is one with fewer successes or more false valids than the reference on the real pairs
+(few, but what users have). --promote copies the candidate to weights/igasa_<kind>.safetensors only on a win and appends
 the decision to training/LOG.md; the decision is in the report and JSON in every case.
 
 Outputs: Markdown (stdout and --report, default training/gate_report.md) and JSON (--json-out, default
@@ -505,7 +506,8 @@ def decide(a, metrics, methods, weights_err, limited):
     ref = score(ref_name)
     rnd = score("random-init")
     d = {"reference": ref_name, "candidate_score": cand, "reference_score": ref, "random_init_score": rnd,
-         "rule": f"(successes, mean IR) on real + synth reposed, lexicographic, IR margin {a.ir_margin}"}
+         "rule": f"(successes, mean IR) on real + synth reposed, lexicographic, IR margin {a.ir_margin}; "
+                 "and no fewer real successes, no more real false valids"}
     if methods.get("shipped_identical"):
         d.update(wins=False, why="the candidate is byte-identical to the shipped file")
         return d
@@ -513,6 +515,16 @@ def decide(a, metrics, methods, weights_err, limited):
     reasons = []
     if not w:
         reasons.append(f"does not beat {ref_name}: {fmt_score(cand)} vs {fmt_score(ref)}")
+    # The real pairs are few but they are what users have: a candidate that registers fewer of them, or confirms
+    # more wrong poses on them, than the reference does not win on the synthetic pairs' strength.
+    R = "real: all"
+    rc, rr = metrics.get(R, {}).get("candidate"), metrics.get(R, {}).get(ref_name)
+    if rc and rr and (rc["successes"] < rr["successes"] or rc["false_valid"] > rr["false_valid"]):
+        w = False
+        reasons.append(f"worse than {ref_name} on the real pairs: {rc['successes']} successes / {rc['false_valid']} "
+                       f"false valid vs {rr['successes']} / {rr['false_valid']}")
+    d["real_pairs"] = {"candidate": rc and [rc["successes"], rc["false_valid"]],
+                       ref_name: rr and [rr["successes"], rr["false_valid"]]}
     if ref_name != "random-init" and not beats(cand, rnd):
         reasons.append(f"does not beat random-init: {fmt_score(cand)} vs {fmt_score(rnd)}")
     if weights_err:

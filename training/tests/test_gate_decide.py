@@ -1,0 +1,31 @@
+"""gate.py's decision: a candidate that beats the shipped file on the decision set still loses when it registers
+fewer real pairs, or confirms more wrong poses on them."""
+from types import SimpleNamespace
+
+import gate as G
+
+D = "DECISION SET (real + synth reposed)"
+
+
+def metrics(cand_ds, ref_ds, cand_real, ref_real):
+    def m(s, ir, fv=0):
+        return {"successes": s, "ir": ir, "false_valid": fv}
+    return {D: {"candidate": m(*cand_ds), "shipped": m(*ref_ds), "random-init": m(5, 0.03)},
+            "real: all": {"candidate": m(cand_real[0], 0.3, cand_real[1]), "shipped": m(ref_real[0], 0.3, ref_real[1]),
+                          "random-init": m(0, 0.03)}}
+
+
+ARGS = SimpleNamespace(ir_margin=0.005, allow_limited_promote=False)
+METHODS = {"candidate": 1, "shipped": 1, "random-init": 1}
+
+
+def test_a_win_on_the_decision_set_with_the_real_pairs_held_wins():
+    d = G.decide(ARGS, metrics((32, 0.26), (30, 0.23), (4, 0), (4, 0)), METHODS, False, False)
+    assert d["wins"] and d["eligible"]
+
+
+def test_a_lost_real_pair_or_a_real_false_valid_loses():
+    lost = G.decide(ARGS, metrics((32, 0.26), (30, 0.23), (3, 1), (4, 0)), METHODS, False, False)
+    assert not lost["wins"] and "real pairs" in lost["why"]
+    fv = G.decide(ARGS, metrics((32, 0.26), (30, 0.23), (4, 1), (4, 0)), METHODS, False, False)
+    assert not fv["wins"] and "false valid" in fv["why"]
