@@ -10,6 +10,7 @@
 #include "igasa/core/errors.hpp"
 #include "igasa/model/model.hpp"
 #include "../core/parallel.hpp"
+#include "../core/format.hpp"
 #include "../core/shipped_file.hpp"
 
 namespace igasa {
@@ -299,7 +300,7 @@ class LearnedSource : public CorrespondenceSource {
 
   std::string pass_note() const override {
     if (cap_ > 0) return "first pass on " + std::to_string(cap_) + " superpoints";
-    if (coarsen_ != 1.0) return "pass at " + fmt_factor(coarsen_) + "x the network's voxel";
+    if (coarsen_ != 1.0) return "pass at " + detail::fmt(coarsen_) + "x the network's voxel";
     return follows_ > 0 || named_ ? "full pass" : "";
   }
 
@@ -313,12 +314,6 @@ class LearnedSource : public CorrespondenceSource {
  private:
   /// cloud multiplier before the network: the configured geometry's, coarsened
   double net_scale() const { return coarsen_ != 1.0 ? scale_ / coarsen_ : scale_; }
-  static std::string fmt_factor(double f) {
-    std::string t = std::to_string(f);
-    t.erase(t.find_last_not_of('0') + 1);
-    if (!t.empty() && t.back() == '.') t.pop_back();
-    return t;
-  }
 
   std::shared_ptr<const model::Model> model_;
   double scale_ = 1.0;

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <sstream>
 #include <unordered_set>
 
 #ifdef _OPENMP
@@ -18,6 +17,7 @@
 #include "igasa/pipeline/icp.hpp"
 #include "igasa/pipeline/preprocess.hpp"
 #include "igasa/pipeline/refine.hpp"
+#include "../core/format.hpp"
 
 namespace igasa {
 
@@ -66,12 +66,7 @@ class ThreadScope {
   int prev_ = 1;
 };
 
-std::string fmt(double v) {
-  std::ostringstream s;
-  s.precision(4);
-  s << v;
-  return s.str();
-}
+using detail::fmt;
 
 /// Every k-th point of @p c, k chosen so that at most @p max_n remain (the ICP sample of the turn checks).
 Cloud even_subsample(const Cloud& c, std::size_t max_n) {
@@ -309,13 +304,16 @@ SlidePlan slide_starts(const PreparedCloud& src, const PreparedCloud& tgt, const
 /// ICP from @p from (capture @p cap m, @p iters iterations) on @p src; false when the result is not finite or has
 /// slid over @p slack x 15 deg or @p slack x 8 voxels (@p v m) from the turn @p T0 it started as: it found another
 /// alignment, not this one.
+/// True when @p A is within 15 deg and 8 voxels (@p v m) of @p B, times @p slack: ICP from B has not left it.
+bool stays_near(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B, double v, double slack = 1.0) {
+  return rotation_error_deg(A, B) <= slack * 15.0 && translation_error(A, B) <= slack * 8.0 * v;
+}
+
 bool pull_in(const Cloud& src, const PreparedCloud& tgt, const Eigen::Isometry3d& T0, const Eigen::Isometry3d& from,
              double cap, int iters, double eps, double v, Eigen::Isometry3d* out, double slack = 1.0) {
   const IcpResult icp = point_to_plane_icp(src, tgt.points, tgt.normals, *tgt.tree, from, cap, iters, eps);
   const Eigen::Isometry3d Th = icp.iterations > 0 && icp.T.matrix().allFinite() ? icp.T : from;
-  if (!Th.matrix().allFinite() || rotation_error_deg(Th, T0) > slack * 15.0 ||
-      translation_error(Th, T0) > slack * 8.0 * v)
-    return false;
+  if (!Th.matrix().allFinite() || !stays_near(Th, T0, v, slack)) return false;
   *out = Th;
   return true;
 }
@@ -836,9 +834,6 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
       };
       const int own_near = near_count(Tf);
       const int iters = std::max(1, std::min(10, cfg_.icp.iterations));
-      auto near_pose = [&](const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
-        return rotation_error_deg(A, B) <= 15.0 && translation_error(A, B) <= 8.0 * v;
-      };
       int best_n = 0, fit_n = 0;
       double best_deg = 0;
       Eigen::Isometry3d fit_T = Tf;
@@ -854,9 +849,9 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
           const IcpResult icp =
               point_to_plane_icp(sub, tgt.points, tgt.normals, *tgt.tree, Th, cap * v, iters, cfg_.icp.epsilon);
           if (icp.iterations > 0 && icp.T.matrix().allFinite()) Th = icp.T;
-          held = held && near_pose(Th, T0);
+          held = held && stays_near(Th, T0, v);
         }
-        if (!Th.matrix().allFinite() || near_pose(Th, Tf)) continue;
+        if (!Th.matrix().allFinite() || stays_near(Th, Tf, v)) continue;
         const int n = precise_points(src.points, tgt.points, tgt.normals, *tgt.tree, Th, v, res);
         if (held && n > best_n) best_n = n, best_deg = rotation_error_deg(Th, Tf);
         if (n > fit_n) fit_n = n, fit_T = Th;
@@ -877,7 +872,7 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
         const IcpResult icp = point_to_plane_icp(src.points, tgt.points, tgt.normals, *tgt.tree, fit_T,
                                                  cfg_.icp.max_distance_factor * v, std::max(1, cfg_.icp.iterations),
                                                  cfg_.icp.epsilon);
-        if (icp.iterations > 0 && icp.T.matrix().allFinite() && near_pose(icp.T, fit_T)) fit_T = icp.T;
+        if (icp.iterations > 0 && icp.T.matrix().allFinite() && stays_near(icp.T, fit_T, v)) fit_T = icp.T;
         refit_from_support = std::max(r.hypothesis_inliers,
                                       static_cast<std::size_t>(count_inliers(cand, Tf, sp.inlier_radius)));
           r.hypothesis_inliers = static_cast<std::size_t>(count_inliers(cand, fit_T, sp.inlier_radius));

@@ -37,6 +37,17 @@ void expect_same(const RegistrationResult& a, const RegistrationResult& b) {
   EXPECT_EQ(a.num_candidates, b.num_candidates);
 }
 
+/// With the random-init tiny model (no valid pose), @p passes gives the one-pass result of @p one: its later
+/// passes were skipped, none is listed.
+void expect_no_later_pass(RegistrationConfig one, RegistrationConfig passes) {
+  one.weights = passes.weights = kTinyModel;
+  const RegistrationResult whole = run(one);
+  ASSERT_FALSE(whole.valid);
+  const RegistrationResult r = run(passes);
+  expect_same(r, whole);
+  EXPECT_TRUE(r.alternatives.empty());
+}
+
 }  // namespace
 
 TEST(FirstPass, OneSourceWhenOffOrNotBelowTheCap) {
@@ -85,13 +96,7 @@ TEST(FirstPass, AValidFirstPassIsTheResult) {
 TEST(FirstPass, CloudsTheFirstPassSawWholeAreNotRunAgain) {
   // The random-init tiny model's pose is not valid, so the full pass is due; but neither cloud has 100000
   // superpoints, so it would repeat the first pass exactly and is skipped (no second "learned" result).
-  RegistrationConfig one = learned(0, 0), two = learned(0, 100000);
-  one.weights = two.weights = kTinyModel;
-  const RegistrationResult whole = run(one);
-  ASSERT_FALSE(whole.valid);
-  const RegistrationResult r = run(two);
-  expect_same(r, whole);
-  EXPECT_TRUE(r.alternatives.empty());
+  expect_no_later_pass(learned(0, 0), learned(0, 100000));
 }
 
 TEST(FirstPass, ConfigKeyParsesAndOutOfRangeIsAnError) {
@@ -135,14 +140,9 @@ TEST(CoarsePass, AnInvalidCroppedPassGivesWayToTheCoarsePass) {
 TEST(CoarsePass, NotRunWhenNoCloudWasCropped) {
   // The random-init tiny model's pose is not valid, but neither cloud has 100000 superpoints: the coarse pass is
   // not due (no second "learned" result).
-  RegistrationConfig one = learned(100000, 0), two = learned(100000, 0);
-  one.weights = two.weights = kTinyModel;
+  RegistrationConfig two = learned(100000, 0);
   two.learned.coarse_pass_factor = 2;
-  const RegistrationResult whole = run(one);
-  ASSERT_FALSE(whole.valid);
-  const RegistrationResult r = run(two);
-  expect_same(r, whole);
-  EXPECT_TRUE(r.alternatives.empty());
+  expect_no_later_pass(learned(100000, 0), two);
 }
 
 TEST(CoarsePass, ConfigKeyParsesAndOutOfRangeIsAnError) {
