@@ -426,6 +426,7 @@ def run_one(a, binary, p, features, weights):
             j = None
     if rc in (0, 1) and j is not None:
         r["status"] = "ok"
+        r["_json"] = j
         r.update(valid=bool(j.get("valid")), rre_deg=j.get("rre_deg"), rte=j.get("rte"),
                  ir=float(j.get("gt_inlier_ratio") or 0.0), num_candidates=int(j.get("num_candidates") or 0),
                  reason=j.get("reason"), time_s=float(j.get("timings_s", {}).get("total", wall)))
@@ -690,6 +691,8 @@ def parse_args(argv=None):
     ap.add_argument("--log-md", default=os.path.join(HERE, "LOG.md"), help="where --promote records its decision")
     ap.add_argument("--ir-margin", type=float, default=0.005)
     ap.add_argument("--no-cache", action="store_true")
+    ap.add_argument("--keep-json", default=None,
+                    help="also write each run's full CLI JSON to DIR/<method>/<pair>.json (runs not from the cache)")
     return ap.parse_args(argv)
 
 
@@ -864,6 +867,12 @@ def main(argv=None):
                 cached_runs += 1
             else:
                 r = dict(run_one(a, register, p, features, w), timeout_s=a.timeout)
+                j = r.pop("_json", None)
+                if a.keep_json and j is not None:
+                    # The CLI's whole answer, for studies of fields the report does not carry (validation ratios).
+                    d = os.path.join(a.keep_json, m)
+                    os.makedirs(d, exist_ok=True)
+                    atomic_json(os.path.join(d, p.key().replace("/", "__") + ".json"), j)
                 cache[key] = r
                 if not a.no_cache and k % 5 == 0:
                     atomic_json(cache_path, cache)

@@ -30,6 +30,10 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 constexpr std::size_t kMinVoxelPoints = 10;
 /// Neighbours expected around a surface point within 2.5 voxels; far fewer means the units are off.
 constexpr double kScaleProbeRadius = 2.5;
+/// Rotation error (deg) a pose check must be able to see: the registration-recall threshold of the paper. A cloud
+/// so small against the inlier radius that a turn this large moves none of its points out of it cannot be told
+/// from its wrong poses (an object scanned at a room voxel: every candidate is an "inlier" of any pose).
+constexpr double kCheckableTurnDeg = 15.0;
 /// Coordinates beyond this (m) are garbage (byte-swapped floats, uninitialised memory), not a scene: their squared
 /// distances overflow float and FLANN's tree build then recurses once per point (a stack overflow). They are
 /// dropped like NaN; the Earth's radius is 6.4e6 m.
@@ -385,6 +389,24 @@ std::shared_ptr<const PreparedInput> Pipeline::prepare(const Cloud& cloud_units)
                 std::to_string(pc.points.size()) + " points after voxelization at " + fmt(pc.voxel) +
                     " m (need " + std::to_string(kMinVoxelPoints) + "); cloud extent " + ext +
                     " m: too few points, or check units / voxel_size");
+  {
+    // Farthest voxel point from the centroid: a turn about an axis through the centroid moves no point further
+    // than 2 r sin(angle / 2).
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (const auto& q : pc.points) c += q.cast<double>();
+    c /= static_cast<double>(pc.points.size());
+    double r_max = 0;
+    for (const auto& q : pc.points) r_max = std::max(r_max, (q.cast<double>() - c).norm());
+    const double rin = cfg_.validation.inlier_factor * pc.voxel;
+    const double moved = 2.0 * r_max * std::sin(0.5 * kCheckableTurnDeg * M_PI / 180.0);
+    if (moved < rin)
+      return fail(FailureReason::ScaleMismatch,
+                  "the cloud is too small for voxel " + fmt(pc.voxel) + " m (extent " + ext + " m, " +
+                      std::to_string(pc.points.size()) + " points after voxelization): a " + fmt(kCheckableTurnDeg) +
+                      " deg error moves none of its points out of the inlier radius (" + fmt(rin) +
+                      " m), so no pose can be checked; lower voxel_size (objects: config object, 5 mm) or check "
+                      "units (units: " + cfg_.units + ")");
+  }
   if (static_cast<long long>(pc.points.size()) > cfg_.limits.max_voxel_points)
     return fail(FailureReason::TooManyPoints,
                 std::to_string(pc.points.size()) + " points after voxelization at " + fmt(pc.voxel) +
@@ -409,7 +431,8 @@ std::shared_ptr<const PreparedInput> Pipeline::prepare(const Cloud& cloud_units)
                 "points are isolated at voxel " + fmt(pc.voxel) + " m (median " + fmt(med) +
                     " neighbours within " + fmt(kScaleProbeRadius) + " voxels, cloud extent " + ext +
                     " m): the data look like a smaller unit than configured (units: " + cfg_.units +
-                    "); set units (mm/cm) or voxel_size");
+                    "), or sparser than this voxel suits (LiDAR sweeps: config outdoor_lidar, 0.3 m); set units "
+                    "(mm/cm) or voxel_size");
   estimate_normals(pc.points, 16, pc.normals);
   out->timings.add("prepare", seconds_since(t0));
   // One source that cannot describe the cloud fails the whole input only when it is the only source: in hybrid

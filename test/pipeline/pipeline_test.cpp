@@ -440,6 +440,28 @@ TEST(Pipeline, MillimetreInputWithUnitsKnob) {
   EXPECT_NEAR(rr.T_target_source.translation().norm(), gt.translation().norm() * 1000.0, 50.0);  // in mm
 }
 
+TEST(Pipeline, ObjectAtRoomVoxelIsRefusedAndRegistersAtItsOwnVoxel) {
+  Cloud src, tgt;
+  Eigen::Isometry3d gt;
+  test::room_pair(4, src, tgt, gt);
+  const float s = 0.04f;  // a 5 m room becomes a 20 cm object
+  for (auto& q : src) q *= s;
+  for (auto& q : tgt) q *= s;
+  gt.translation() *= s;
+  RegistrationConfig c = cfg();
+  Pipeline coarse(c, {std::make_shared<OracleSource>(gt, 0.5)});
+  const RegistrationResult rc = coarse.align(src, tgt);
+  EXPECT_FALSE(rc.valid);
+  EXPECT_EQ(rc.reason, FailureReason::ScaleMismatch) << rc.message;
+  EXPECT_NE(rc.message.find("voxel_size"), std::string::npos) << rc.message;
+  c.voxel_size *= s;
+  Pipeline right(c, {std::make_shared<OracleSource>(gt, 0.5)});
+  const RegistrationResult rr = right.align(src, tgt);
+  ASSERT_TRUE(rr.valid) << rr.message;
+  EXPECT_LT(rotation_error_deg(rr.T_target_source, gt), 1.0);
+  EXPECT_LT(translation_error(rr.T_target_source, gt), 2.0 * c.voxel_size);
+}
+
 TEST(Pipeline, BadInputsGiveReasonsNotCrashes) {
   Cloud src, tgt;
   Eigen::Isometry3d gt;

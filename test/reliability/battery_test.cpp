@@ -173,6 +173,15 @@ std::vector<CloudCase> cloud_cases() {
          return p;
        },
        Want::Valid, {}, "mm", 2.0, 50.0},
+      {"object_at_room_voxel",  // a 20 cm object at the 5 cm default: every candidate fits every pose
+       [] {
+         Pair p = example_pair();
+         p.src = scaled(p.src, 0.04f);
+         p.tgt = scaled(p.tgt, 0.04f);
+         p.gt.translation() *= 0.04;
+         return p;
+       },
+       Want::Invalid, {R::ScaleMismatch}},
       {"metres_with_mm_units", [] { return example_pair(); }, Want::Invalid, {R::TooFewPoints}, "mm"},
       {"both_far_from_origin",
        [far] {

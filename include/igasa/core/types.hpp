@@ -42,7 +42,7 @@ enum class FailureReason {
   NonFinite,              ///< NaN/Inf coordinates only, or a non-finite result
   TooFewPoints,           ///< fewer points than the pipeline needs after voxelization
   DegenerateGeometry,     ///< points on a line or a plane, or an ill-conditioned solution
-  ScaleMismatch,          ///< the data look like a different unit than configured (e.g. mm with a metre config)
+  ScaleMismatch,          ///< the data do not suit the voxel: another unit than configured (mm with a metre config), or too small to check a pose at it
   TooFewCorrespondences,  ///< the feature stage produced too few candidate matches
   LowInlierRatio,         ///< too few candidates agree with the final pose
   TooFewInliers,          ///< fewer inliers than the configured minimum
