@@ -63,8 +63,10 @@ void print_text(const igasa::RegistrationResult& r) {
     std::printf("  %12.8f %12.8f %12.8f %12.8f\n", r.T_target_source(i, 0), r.T_target_source(i, 1),
                 r.T_target_source(i, 2), r.T_target_source(i, 3));
   std::printf("valid: %s (%s: %s)\n", r.valid ? "yes" : "no", igasa::to_string(r.reason), r.message.c_str());
+  // No source produced a pose when the input was refused or nothing matched (the identity is returned).
   std::printf("features: %s (pose from %s), voxel %.4g m, points %zu / %zu\n", r.features.c_str(),
-              r.source.c_str(), r.voxel_size, r.num_source_points, r.num_target_points);
+              r.source.empty() ? "none" : r.source.c_str(), r.voxel_size, r.num_source_points,
+              r.num_target_points);
   for (const auto& a : r.alternatives)
     std::printf("  not chosen: %s, valid %s (%s: %s), overlap %.3f, inlier ratio %.4f\n", a.source.c_str(),
                 a.valid ? "yes" : "no", igasa::to_string(a.reason), a.message.c_str(), a.overlap, a.inlier_ratio);
