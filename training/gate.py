@@ -508,7 +508,7 @@ def decide(a, metrics, methods, weights_err, limited):
     rnd = score("random-init")
     d = {"reference": ref_name, "candidate_score": cand, "reference_score": ref, "random_init_score": rnd,
          "rule": f"(successes, mean IR) on real + synth reposed, lexicographic, IR margin {a.ir_margin}; "
-                 "and no fewer real successes, no more real false valids"}
+                 "and no fewer real successes, no more real false valids, no more false valids on the decision set"}
     if methods.get("shipped_identical"):
         d.update(wins=False, why="the candidate is byte-identical to the shipped file")
         return d
@@ -524,6 +524,14 @@ def decide(a, metrics, methods, weights_err, limited):
         w = False
         reasons.append(f"worse than {ref_name} on the real pairs: {rc['successes']} successes / {rc['false_valid']} "
                        f"false valid vs {rr['successes']} / {rr['false_valid']}")
+    # A pose flagged valid is what users act on: a candidate that confirms more wrong poses on the decision set
+    # than the reference does not win on recall or inlier ratio (object4, session 25: IR 0.255 vs 0.228 at equal
+    # successes, with 3 false valids against 1).
+    dc, dr = metrics.get(D, {}).get("candidate"), metrics.get(D, {}).get(ref_name)
+    if dc and dr and dc.get("false_valid", 0) > dr.get("false_valid", 0):
+        w = False
+        reasons.append(f"more false valids than {ref_name} on the decision set: {dc['false_valid']} vs "
+                       f"{dr['false_valid']}")
     d["real_pairs"] = {"candidate": rc and [rc["successes"], rc["false_valid"]],
                        ref_name: rr and [rr["successes"], rr["false_valid"]]}
     if ref_name != "random-init" and not beats(cand, rnd):

@@ -1,5 +1,5 @@
 """gate.py's decision: a candidate that beats the shipped file on the decision set still loses when it registers
-fewer real pairs, or confirms more wrong poses on them."""
+fewer real pairs, or confirms more wrong poses on them or on the decision set."""
 from types import SimpleNamespace
 
 import gate as G
@@ -29,3 +29,10 @@ def test_a_lost_real_pair_or_a_real_false_valid_loses():
     assert not lost["wins"] and "real pairs" in lost["why"]
     fv = G.decide(ARGS, metrics((32, 0.26), (30, 0.23), (4, 1), (4, 0)), METHODS, False, False)
     assert not fv["wins"] and "false valid" in fv["why"]
+
+
+def test_more_false_valids_on_the_decision_set_loses():
+    more = G.decide(ARGS, metrics((30, 0.255, 3), (30, 0.228, 1), (4, 0), (4, 0)), METHODS, False, False)
+    assert not more["wins"] and "decision set" in more["why"]
+    level = G.decide(ARGS, metrics((30, 0.255, 1), (30, 0.228, 1), (4, 0), (4, 0)), METHODS, False, False)
+    assert level["wins"]
