@@ -116,6 +116,7 @@ const std::vector<std::pair<std::string, Section>>& schema() {
         {"min_precision_ratio", field(&RegistrationConfig::validation, &ValidationConfig::min_precision_ratio)},
         {"verify_symmetry", field(&RegistrationConfig::validation, &ValidationConfig::verify_symmetry)},
         {"max_symmetry_ratio", field(&RegistrationConfig::validation, &ValidationConfig::max_symmetry_ratio)},
+        {"max_refit_ratio", field(&RegistrationConfig::validation, &ValidationConfig::max_refit_ratio)},
         {"verify_slides", field(&RegistrationConfig::validation, &ValidationConfig::verify_slides)},
         {"max_slide_ratio", field(&RegistrationConfig::validation, &ValidationConfig::max_slide_ratio)}}},
       {"limits", {{"max_input_points", field(&RegistrationConfig::limits, &LimitsConfig::max_input_points)},
@@ -194,6 +195,7 @@ void RegistrationConfig::validate() const {
   require(validation.min_precision_ratio >= 1.0, "validation.min_precision_ratio must be >= 1");
   require(validation.max_symmetry_ratio > 0 && validation.max_symmetry_ratio <= 1.0,
           "validation.max_symmetry_ratio must be in (0, 1]");
+  require(validation.max_refit_ratio > 0, "validation.max_refit_ratio must be > 0");
   require(validation.max_slide_ratio > 0 && validation.max_slide_ratio <= 10.0,
           "validation.max_slide_ratio must be in (0, 10]");
   require(limits.max_input_points > 0 && limits.max_voxel_points > 0 && limits.max_memory_mb > 0,

@@ -898,7 +898,7 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
         if (icp.iterations > 0 && icp.T.matrix().allFinite() && stays_near(icp.T, fit_T, v)) fit_T = icp.T;
         refit_from_support = std::max(r.hypothesis_inliers,
                                       static_cast<std::size_t>(count_inliers(cand, Tf, sp.inlier_radius)));
-          r.hypothesis_inliers = static_cast<std::size_t>(count_inliers(cand, fit_T, sp.inlier_radius));
+        r.hypothesis_inliers = static_cast<std::size_t>(count_inliers(cand, fit_T, sp.inlier_radius));
         r.symmetry_ratio = 0.0;
         Tf = fit_T;
         refitted = true;
@@ -912,6 +912,14 @@ void Pipeline::solve(PointMatches matches, const PreparedCloud& src, const Prepa
                           std::to_string(best_n) + " points precisely against the pose's " + std::to_string(own) +
                           " (ratio " + fmt(r.symmetry_ratio) + " >= validation.max_symmetry_ratio " +
                           fmt(cfg_.validation.max_symmetry_ratio) + ")");
+      // Short of replacing the pose, another alignment that fits the geometry at least as well still means the
+      // geometry does not back the pose (the matches of a small, near-symmetric object agree on its turn).
+      if (fit_n > 0 && fit_ratio >= cfg_.validation.max_refit_ratio)
+        return finish(FailureReason::Ambiguous,
+                      "the geometry prefers another pose: one turned " + fmt(rotation_error_deg(fit_T, Tf)) +
+                          " deg aligns " + std::to_string(fit_n) + " points precisely against the pose's " +
+                          std::to_string(own) + " (ratio " + fmt(fit_ratio) + " >= validation.max_refit_ratio " +
+                          fmt(cfg_.validation.max_refit_ratio) + ")");
     }
     return finish(FailureReason::None, "ok");
   }

@@ -56,6 +56,7 @@ TEST(Config, WrongTypesAndRangesAreErrors) {
   EXPECT_THROW(parse_config("validation:\n  half_turn_below_ratio: 1.5\n"), ConfigError);
   EXPECT_THROW(parse_config("validation:\n  max_symmetry_ratio: 0\n"), ConfigError);
   EXPECT_THROW(parse_config("validation:\n  max_symmetry_ratio: 1.5\n"), ConfigError);
+  EXPECT_THROW(parse_config("validation:\n  max_refit_ratio: 0\n"), ConfigError);
   EXPECT_FALSE(parse_config("validation:\n  verify_slides: false\n").validation.verify_slides);
   EXPECT_EQ(parse_config("validation:\n  max_slide_ratio: 1.2\n").validation.max_slide_ratio, 1.2);
   EXPECT_THROW(parse_config("validation:\n  max_slide_ratio: 0\n"), ConfigError);

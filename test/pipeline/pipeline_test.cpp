@@ -306,6 +306,52 @@ TEST(Pipeline, SymmetryCheckReplacesAPoseTheGeometryFitsWorse) {
   EXPECT_LT(rotation_error_deg(right.T_target_source, gt), 2.0);
 }
 
+// A turn of a wrong pose that ICP slides onto another alignment (here the truth, 30 deg from the nearest turn) and that
+// fits the geometry at least as well (validation.max_refit_ratio, 1) makes the result ambiguous even when it does not
+// fit well enough to replace the pose (min_precision_ratio raised out of reach); with the rule off the wrong pose
+// comes back valid. The true pose's best other alignment fits worse than it.
+TEST(Pipeline, SymmetryCheckFlagsAPoseAnotherAlignmentFitsBetter) {
+  std::mt19937 r1(15), r2(16);
+  Cloud a, b;
+  for (std::mt19937* rng : {&r1, &r2}) {
+    Cloud& o = rng == &r1 ? a : b;
+    test::add_box(o, {0.f, 0.f, 0.2f}, {0.5f, 0.25f, 0.2f}, 0.01f, *rng, false);
+    test::add_cylinder(o, {0.3f, 0.1f, 0.4f}, 0.08f, 0.3f, 0.01f, *rng);
+    test::add_box(o, {-0.35f, -0.35f, 0.1f}, {0.1f, 0.1f, 0.1f}, 0.01f, *rng, false);
+  }
+  test::add_noise(a, 0.002f, 17);
+  test::add_noise(b, 0.002f, 18);
+  const Eigen::Isometry3d gt = test::random_pose(19, 1.0);
+  const Cloud src = test::transform(a, gt.inverse());
+  Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();  // 90 deg about x, then 30 deg about z, at the object
+  turn.linear() = (Eigen::AngleAxisd(30.0 * 3.14159265358979 / 180.0, Eigen::Vector3d::UnitZ()) *
+                   Eigen::AngleAxisd(0.5 * 3.14159265358979, Eigen::Vector3d::UnitX()))
+                      .toRotationMatrix();
+  turn.translation() = Eigen::Vector3d(0, 0, 0.2) - turn.linear() * Eigen::Vector3d(0, 0, 0.2);
+  const Eigen::Isometry3d wrong = turn * gt;
+  RegistrationConfig c = cfg();
+  c.validation.verify_slides = false;
+  c.validation.verify_symmetry = true;
+  c.validation.min_precision_ratio = 1000.0;
+  const auto misled = std::make_shared<ThinSource>(gt, wrong, 0.2, 0.3);
+  const RegistrationResult flagged = Pipeline(c, {misled}).align(src, b);
+  EXPECT_FALSE(flagged.valid);
+  EXPECT_EQ(flagged.reason, FailureReason::Ambiguous) << flagged.message;
+  EXPECT_NE(flagged.message.find("the geometry prefers another pose"), std::string::npos) << flagged.message;
+  EXPECT_GE(flagged.refit_ratio, c.validation.max_refit_ratio);
+  EXPECT_GT(rotation_error_deg(flagged.T_target_source, gt), 45.0);  // flagged, not replaced
+
+  RegistrationConfig lax = c;
+  lax.validation.max_refit_ratio = 1000.0;
+  const RegistrationResult passed = Pipeline(lax, {misled}).align(src, b);
+  EXPECT_TRUE(passed.valid) << passed.message;
+  EXPECT_GT(rotation_error_deg(passed.T_target_source, gt), 45.0);
+
+  const RegistrationResult right = Pipeline(c, {std::make_shared<OracleSource>(gt, 0.5)}).align(src, b);
+  ASSERT_TRUE(right.valid) << right.message;
+  EXPECT_LT(right.refit_ratio, c.validation.max_refit_ratio);
+}
+
 // An uncontested but thin seeding (3.5 % of the candidates back a pose turned 170 deg about the vertical through the
 // overlap, 1.5 % back the truth): with validation.half_turn_below_ratio 0 only contested seedings get the half-turn
 // check and the wrong pose is returned valid; at the default the check runs, a turn of the pose aligns clearly more

@@ -99,6 +99,9 @@ struct ValidationConfig {
   /// Off by default (up to 30 ICP runs, about a second on room-size clouds); config/object.yaml turns it on.
   bool verify_symmetry = false;
   double max_symmetry_ratio = 0.8;  ///< precise points of the best turn over the pose's from which it is ambiguous
+  /// precise points of a turn that ICP settled on another alignment, over the pose's, from which the result is
+  /// ambiguous (below min_precision_ratio; from it the turn replaces the pose): the geometry prefers another pose
+  double max_refit_ratio = 1.0;
   /// Before accepting a pose, slide it along the two longest axes of its overlap (every 4 voxels, as far as the
   /// clouds overlap) and let ICP pull the best-fitting shifts in: when one aligns at least max_slide_ratio as many
   /// points precisely as the pose, both of all its points and of those facing along the slide, the pose sits on
