@@ -262,14 +262,10 @@ TEST(Pipeline, SymmetryCheckFlagsASymmetricObject) {
   EXPECT_LT(room.symmetry_ratio, c.validation.max_symmetry_ratio);
 }
 
-// validation.verify_symmetry on an object that no turn fits: when more matches agree on the object turned 90 deg
-// about its long axis (30 %) than on the truth (20 %), a turn of that pose settles (under ICP) on the true
-// alignment, which fits clearly more points precisely, and replaces it; the matches back the replacement with
-// fewer than the replaced pose's, so the result is the true pose flagged Ambiguous. Off, the wrong pose is
-// returned valid. Matches at the truth stay valid with nothing replaced.
-TEST(Pipeline, SymmetryCheckReplacesAPoseTheGeometryFitsWorse) {
+namespace {
+/// Two noisy scans of one asymmetric small object (a box, a cylinder on it, a block beside it), in one frame.
+void asymmetric_object_scans(Cloud& a, Cloud& b) {
   std::mt19937 r1(15), r2(16);
-  Cloud a, b;
   for (std::mt19937* rng : {&r1, &r2}) {
     Cloud& o = rng == &r1 ? a : b;
     test::add_box(o, {0.f, 0.f, 0.2f}, {0.5f, 0.25f, 0.2f}, 0.01f, *rng, false);
@@ -278,6 +274,17 @@ TEST(Pipeline, SymmetryCheckReplacesAPoseTheGeometryFitsWorse) {
   }
   test::add_noise(a, 0.002f, 17);
   test::add_noise(b, 0.002f, 18);
+}
+}  // namespace
+
+// validation.verify_symmetry on an object that no turn fits: when more matches agree on the object turned 90 deg
+// about its long axis (30 %) than on the truth (20 %), a turn of that pose settles (under ICP) on the true
+// alignment, which fits clearly more points precisely, and replaces it; the matches back the replacement with
+// fewer than the replaced pose's, so the result is the true pose flagged Ambiguous. Off, the wrong pose is
+// returned valid. Matches at the truth stay valid with nothing replaced.
+TEST(Pipeline, SymmetryCheckReplacesAPoseTheGeometryFitsWorse) {
+  Cloud a, b;
+  asymmetric_object_scans(a, b);
   const Eigen::Isometry3d gt = test::random_pose(19, 1.0);  // maps src into tgt
   const Cloud src = test::transform(a, gt.inverse());
   Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();  // 90 deg about the object's long axis (x, target frame)
@@ -311,16 +318,8 @@ TEST(Pipeline, SymmetryCheckReplacesAPoseTheGeometryFitsWorse) {
 // fit well enough to replace the pose (min_precision_ratio raised out of reach); with the rule off the wrong pose
 // comes back valid. The true pose's best other alignment fits worse than it.
 TEST(Pipeline, SymmetryCheckFlagsAPoseAnotherAlignmentFitsBetter) {
-  std::mt19937 r1(15), r2(16);
   Cloud a, b;
-  for (std::mt19937* rng : {&r1, &r2}) {
-    Cloud& o = rng == &r1 ? a : b;
-    test::add_box(o, {0.f, 0.f, 0.2f}, {0.5f, 0.25f, 0.2f}, 0.01f, *rng, false);
-    test::add_cylinder(o, {0.3f, 0.1f, 0.4f}, 0.08f, 0.3f, 0.01f, *rng);
-    test::add_box(o, {-0.35f, -0.35f, 0.1f}, {0.1f, 0.1f, 0.1f}, 0.01f, *rng, false);
-  }
-  test::add_noise(a, 0.002f, 17);
-  test::add_noise(b, 0.002f, 18);
+  asymmetric_object_scans(a, b);
   const Eigen::Isometry3d gt = test::random_pose(19, 1.0);
   const Cloud src = test::transform(a, gt.inverse());
   Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();  // 90 deg about x, then 30 deg about z, at the object
