@@ -392,9 +392,7 @@ std::shared_ptr<const PreparedInput> Pipeline::prepare(const Cloud& cloud_units)
   {
     // Farthest voxel point from the centroid: a turn about an axis through the centroid moves no point further
     // than 2 r sin(angle / 2).
-    Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (const auto& q : pc.points) c += q.cast<double>();
-    c /= static_cast<double>(pc.points.size());
+    const Eigen::Vector3d c = cloud_centroid(pc.points);
     double r_max = 0;
     for (const auto& q : pc.points) r_max = std::max(r_max, (q.cast<double>() - c).norm());
     const double rin = cfg_.validation.inlier_factor * pc.voxel;
