@@ -87,6 +87,15 @@ Pair example_pair() {
   return p;
 }
 
+/// The example pair in other units: both clouds and the ground truth's translation times s.
+Pair scaled_pair(float s) {
+  Pair p = example_pair();
+  p.src = scaled(p.src, s);
+  p.tgt = scaled(p.tgt, s);
+  p.gt.translation() *= static_cast<double>(s);
+  return p;
+}
+
 const float kNaN = std::numeric_limits<float>::quiet_NaN();
 const float kInf = std::numeric_limits<float>::infinity();
 
@@ -156,31 +165,13 @@ std::vector<CloudCase> cloud_cases() {
        },
        Want::Valid, {}},
       {"millimetres_with_metre_config",
-       [] {
-         Pair p = example_pair();
-         p.src = scaled(p.src, 1000.f);
-         p.tgt = scaled(p.tgt, 1000.f);
-         p.gt.translation() *= 1000.0;
-         return p;
-       },
+       [] { return scaled_pair(1000.f); },
        Want::Invalid, {R::ScaleMismatch}},
       {"millimetres_with_mm_units",
-       [] {
-         Pair p = example_pair();
-         p.src = scaled(p.src, 1000.f);
-         p.tgt = scaled(p.tgt, 1000.f);
-         p.gt.translation() *= 1000.0;
-         return p;
-       },
+       [] { return scaled_pair(1000.f); },
        Want::Valid, {}, "mm", 2.0, 50.0},
       {"object_at_room_voxel",  // a 20 cm object at the 5 cm default: every candidate fits every pose
-       [] {
-         Pair p = example_pair();
-         p.src = scaled(p.src, 0.04f);
-         p.tgt = scaled(p.tgt, 0.04f);
-         p.gt.translation() *= 0.04;
-         return p;
-       },
+       [] { return scaled_pair(0.04f); },
        Want::Invalid, {R::ScaleMismatch}},
       {"metres_with_mm_units", [] { return example_pair(); }, Want::Invalid, {R::TooFewPoints}, "mm"},
       {"both_far_from_origin",
