@@ -508,7 +508,8 @@ def decide(a, metrics, methods, weights_err, limited):
     rnd = score("random-init")
     d = {"reference": ref_name, "candidate_score": cand, "reference_score": ref, "random_init_score": rnd,
          "rule": f"(successes, mean IR) on real + synth reposed, lexicographic, IR margin {a.ir_margin}; "
-                 "and no fewer real successes, no more real false valids, no more false valids on the decision set"}
+                 "and no fewer real successes, no more real false valids, no more false valids on the decision set; "
+                 "and hybrid with it no fewer decision-set successes and no more false valids there than hybrid-shipped"}
     if methods.get("shipped_identical"):
         d.update(wins=False, why="the candidate is byte-identical to the shipped file")
         return d
@@ -532,6 +533,17 @@ def decide(a, metrics, methods, weights_err, limited):
         w = False
         reasons.append(f"more false valids than {ref_name} on the decision set: {dc['false_valid']} vs "
                        f"{dr['false_valid']}")
+    # Every shipped preset defaults to hybrid (learned, FPFH where that pose is not valid), so the candidate must
+    # not make the default path worse than the shipped file makes it: fewer decision-set successes or more
+    # confirmed wrong poses there (soup50, session 26: learned 31 vs 30 successes, hybrid 32 vs 32 with 1 false
+    # valid against 0) lose. Checked only when both hybrids ran.
+    hc, hr = metrics.get(D, {}).get("hybrid"), metrics.get(D, {}).get("hybrid-shipped")
+    if ref_name == "shipped" and hc and hr and (hc["successes"] < hr["successes"]
+                                                or hc.get("false_valid", 0) > hr.get("false_valid", 0)):
+        w = False
+        reasons.append(f"the default path (hybrid) is worse with it on the decision set: {hc['successes']} "
+                       f"successes / {hc.get('false_valid', 0)} false valid vs {hr['successes']} / "
+                       f"{hr.get('false_valid', 0)} with {ref_name}")
     d["real_pairs"] = {"candidate": rc and [rc["successes"], rc["false_valid"]],
                        ref_name: rr and [rr["successes"], rr["false_valid"]]}
     if ref_name != "random-init" and not beats(cand, rnd):

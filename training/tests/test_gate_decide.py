@@ -1,5 +1,6 @@
 """gate.py's decision: a candidate that beats the shipped file on the decision set still loses when it registers
-fewer real pairs, or confirms more wrong poses on them or on the decision set."""
+fewer real pairs, or confirms more wrong poses on them or on the decision set, or leaves the default path (hybrid)
+with fewer successes or more confirmed wrong poses there than the shipped file's hybrid."""
 from types import SimpleNamespace
 
 import gate as G
@@ -36,3 +37,17 @@ def test_more_false_valids_on_the_decision_set_loses():
     assert not more["wins"] and "decision set" in more["why"]
     level = G.decide(ARGS, metrics((30, 0.255, 1), (30, 0.228, 1), (4, 0), (4, 0)), METHODS, False, False)
     assert level["wins"]
+
+
+def test_a_default_path_made_worse_loses():
+    def with_hybrid(h, hs):
+        m = metrics((31, 0.244, 0), (30, 0.228, 0), (4, 0), (4, 0))
+        m[D]["hybrid"] = {"successes": h[0], "ir": 0.24, "false_valid": h[1]}
+        m[D]["hybrid-shipped"] = {"successes": hs[0], "ir": 0.23, "false_valid": hs[1]}
+        return m
+    more_fv = G.decide(ARGS, with_hybrid((32, 1), (32, 0)), METHODS, False, False)
+    assert not more_fv["wins"] and "default path" in more_fv["why"]
+    fewer = G.decide(ARGS, with_hybrid((31, 0), (32, 0)), METHODS, False, False)
+    assert not fewer["wins"] and "default path" in fewer["why"]
+    held = G.decide(ARGS, with_hybrid((33, 0), (32, 0)), METHODS, False, False)
+    assert held["wins"]
