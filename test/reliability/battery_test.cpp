@@ -406,34 +406,33 @@ TEST(CliMisuse, OutputNamingAnInputIsRefused) {
 // ---------------------------------------------------------------------------------------------------------------
 // Memory caps: estimated before the big allocations, a clear too_many_points past limits.*.
 
-TEST(MemoryCap, PrepareEstimateAboveMaxMemoryIsAClearFailure) {
-  RegistrationConfig cfg;
-  cfg.limits.max_memory_mb = 1.0;  // the example source needs ~2 MiB to prepare
+// Aligns the example pair through igasa::Registration with cfg; returns whether it converged and the result.
+std::pair<bool, RegistrationResult> align_example(const RegistrationConfig& cfg) {
   Registration<pcl::PointXYZ> reg(cfg);
   auto src = to_pcl(example().src), tgt = to_pcl(example().tgt);
   reg.setInputSource(src);
   reg.setInputTarget(tgt);
   pcl::PointCloud<pcl::PointXYZ> out;
   reg.align(out);
-  EXPECT_FALSE(reg.hasConverged());
-  EXPECT_EQ(reg.getRegistrationResult().reason, FailureReason::TooManyPoints);
-  EXPECT_NE(reg.getRegistrationResult().message.find("max_memory_mb"), std::string::npos)
-      << reg.getRegistrationResult().message;
+  return {reg.hasConverged(), reg.getRegistrationResult()};
+}
+
+TEST(MemoryCap, PrepareEstimateAboveMaxMemoryIsAClearFailure) {
+  RegistrationConfig cfg;
+  cfg.limits.max_memory_mb = 1.0;  // the example source needs ~2 MiB to prepare
+  const auto [converged, r] = align_example(cfg);
+  EXPECT_FALSE(converged);
+  EXPECT_EQ(r.reason, FailureReason::TooManyPoints);
+  EXPECT_NE(r.message.find("max_memory_mb"), std::string::npos) << r.message;
 }
 
 TEST(MemoryCap, FeatureEstimateAboveMaxMemoryIsAClearFailure) {
   RegistrationConfig cfg;
   cfg.voxel_size = 0.002;  // ~30000 voxel points: ~15 MiB of features
   cfg.limits.max_memory_mb = 10.0;
-  Registration<pcl::PointXYZ> reg(cfg);
-  auto src = to_pcl(example().src), tgt = to_pcl(example().tgt);
-  reg.setInputSource(src);
-  reg.setInputTarget(tgt);
-  pcl::PointCloud<pcl::PointXYZ> out;
-  reg.align(out);
-  EXPECT_EQ(reg.getRegistrationResult().reason, FailureReason::TooManyPoints);
-  EXPECT_NE(reg.getRegistrationResult().message.find("for their features"), std::string::npos)
-      << reg.getRegistrationResult().message;
+  const RegistrationResult r = align_example(cfg).second;
+  EXPECT_EQ(r.reason, FailureReason::TooManyPoints);
+  EXPECT_NE(r.message.find("for their features"), std::string::npos) << r.message;
 }
 
 TEST(MemoryCap, ConsistencyGraphEstimateAboveMaxMemoryIsAClearFailure) {
@@ -443,15 +442,9 @@ TEST(MemoryCap, ConsistencyGraphEstimateAboveMaxMemoryIsAClearFailure) {
   cfg.fpfh.max_candidates = 50000;
   cfg.consistency.max_candidates = 50000;
   cfg.limits.max_memory_mb = 64;
-  Registration<pcl::PointXYZ> reg(cfg);
-  auto src = to_pcl(example().src), tgt = to_pcl(example().tgt);
-  reg.setInputSource(src);
-  reg.setInputTarget(tgt);
-  pcl::PointCloud<pcl::PointXYZ> out;
-  reg.align(out);
-  EXPECT_EQ(reg.getRegistrationResult().reason, FailureReason::TooManyPoints);
-  EXPECT_NE(reg.getRegistrationResult().message.find("consistency graph"), std::string::npos)
-      << reg.getRegistrationResult().message;
+  const RegistrationResult r = align_example(cfg).second;
+  EXPECT_EQ(r.reason, FailureReason::TooManyPoints);
+  EXPECT_NE(r.message.find("consistency graph"), std::string::npos) << r.message;
   EXPECT_LT(peak_rss_mib(), 1024.0);
 }
 
