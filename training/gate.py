@@ -36,7 +36,8 @@ counted as higher only when it exceeds by > --ir-margin (0.005). The reference i
 shipped it is the random-init network (an untrained net must never be shipped). A candidate that also fails to beat
 random-init, has any weights error (CLI exit 3), or was evaluated with --limit (unless --allow-limited-promote)
 is never promoted, and so is one with fewer successes or more false valids than the reference on the real pairs
-(few, but what users have). --promote copies the candidate to weights/igasa_<kind>.safetensors only on a win and appends
+(few, but what users have), more false valids than the reference on D, or, when both hybrids ran, a default path
+(hybrid) with fewer successes or more false valids on D than hybrid-shipped. --promote copies the candidate to weights/igasa_<kind>.safetensors only on a win and appends
 the decision to training/LOG.md; the decision is in the report and JSON in every case.
 
 Outputs: Markdown (stdout and --report, default training/gate_report.md) and JSON (--json-out, default
