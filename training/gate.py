@@ -37,8 +37,9 @@ shipped it is the random-init network (an untrained net must never be shipped). 
 random-init, has any weights error (CLI exit 3), or was evaluated with --limit (unless --allow-limited-promote)
 is never promoted, and so is one with fewer successes or more false valids than the reference on the real pairs
 (few, but what users have), more false valids than the reference on D, or, when both hybrids ran, a default path
-(hybrid) with fewer successes or more false valids on D than hybrid-shipped. --promote copies the candidate to weights/igasa_<kind>.safetensors only on a win and appends
-the decision to training/LOG.md; the decision is in the report and JSON in every case.
+(hybrid) with fewer successes or more false valids on D than hybrid-shipped. --promote copies the candidate to
+weights/igasa_<kind>.safetensors only on a win and appends the decision to training/LOG.md; the decision is in the
+report and JSON in every case.
 
 Outputs: Markdown (stdout and --report, default training/gate_report.md) and JSON (--json-out, default
 training/gate_report.json, with every run). Results are cached in training/data_cache/gate_<kind>/results.json
