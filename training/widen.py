@@ -7,8 +7,10 @@ the shipped file's function (Chen et al. 2016, "Net2Net", the wider-network tran
 
 Every width-d vector of the interaction stage becomes its f-fold interleaved copy (new channel c -> old c // f):
 - a Linear from width d to width d: each output row is copied f times; each input column is split into f parts
-  with random fractions that sum to 1 (the function is exact; unequal fractions give the copies different
-  gradients, so they can drift apart in training);
+  with random fractions that sum to 1 (the function is exact; unequal fractions give the copies of the layer
+  before different gradients, so they can drift apart in training). Copies that meet only in dot products with
+  other copies (queries, keys, the RPE map, coarse_proj) stay tied whatever the split: `--tie-noise` perturbs
+  just those (session 27's first wide run had them tied);
 - LayerNorm: the affine tensors are copied (mean and variance of a copied vector are the old ones);
 - heads keep their number; each head's width grows f times, so q.k grows f times while 1/sqrt(d_h) shrinks by
   sqrt(f): the query maps are scaled by 1/sqrt(f) to keep every attention logit (the RPE term q.P included);
@@ -40,6 +42,11 @@ from igasa import export as X  # noqa: E402
 _SINUSOID_IN = re.compile(r"^gse\.proj_[da]\.weight$")
 # Query maps of the four attention kinds (their logits are kept by scaling q by 1/sqrt(f)).
 _QUERY = re.compile(r"(^hcla\.(sgira|saiga)\.q\.|^blocks\.\d+\.(self|cross)\.q\.)(weight|bias)$")
+# Tensors whose row copies stay tied in training: their outputs meet only in dot products with other tied copies
+# (q.k, q.P of the RPE, phi_s.phi_t), so both copies of a row always get the same gradient (and the same Adam
+# state). They need --tie-noise to break the symmetry; every other copy is untied by its consumer's column split.
+_TIED = re.compile(r"(^hcla\.(sgira|saiga)\.[qk]\.|^blocks\.\d+\.self\.[qkp]\.|^blocks\.\d+\.cross\.[qk]\.|"
+                   r"^coarse_proj\.)(weight|bias)$")
 # Tensors whose width does not involve hidden_dim or coarse_dim.
 _KEPT = re.compile(r"^(backbone\.|fine_proj\.)|(alpha_raw|theta|gamma)$")
 
@@ -73,9 +80,11 @@ def _sinusoid_cols(w: torch.Tensor, f: int) -> torch.Tensor:
     return new
 
 
-def widen_state_dict(sd: Dict[str, torch.Tensor], cfg: dict, f: int, seed: int = 0, noise: float = 0.0):
+def widen_state_dict(sd: Dict[str, torch.Tensor], cfg: dict, f: int, seed: int = 0, noise: float = 0.0,
+                     tie_noise: float = 0.0):
     """The state dict and configuration of the f-times wider network that computes what (sd, cfg) computes (up to
-    float rounding; `noise` > 0 adds N(0, (noise * std)^2) to every widened tensor, std per tensor)."""
+    float rounding; `noise` > 0 adds N(0, (noise * std)^2) to every widened tensor, std per tensor; `tie_noise` > 0
+    adds it only to the tied tensors (_TIED), the least change that lets every copy train apart)."""
     if f < 1 or int(f) != f:
         raise ValueError("factor must be a positive integer")
     f = int(f)
@@ -112,8 +121,9 @@ def widen_state_dict(sd: Dict[str, torch.Tensor], cfg: dict, f: int, seed: int =
             raise X.WeightsError(f"{k}: unexpected {v.dim()}-d tensor in the attention stage")
         if _QUERY.search(k):
             w = w * qscale
-        if noise > 0:
-            w = w + torch.randn(w.shape, generator=gn) * (noise * float(v.std()) if v.numel() > 1 else noise)
+        sigma = noise + (tie_noise if _TIED.search(k) else 0.0)
+        if sigma > 0:
+            w = w + torch.randn(w.shape, generator=gn) * (sigma * float(v.std()) if v.numel() > 1 else sigma)
         if tuple(w.shape) != want:
             raise X.WeightsError(f"{k}: widened to {tuple(w.shape)}, the wide model wants {want}")
         out[k] = w.contiguous()
@@ -127,11 +137,14 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--seed", type=int, default=0, help="seed of the column splits (and of --noise)")
     ap.add_argument("--noise", type=float, default=0.0, help="relative Gaussian noise on widened tensors (0: exact)")
+    ap.add_argument("--tie-noise", type=float, default=0.0,
+                    help="relative Gaussian noise on the tied tensors only (q, k, RPE p, coarse_proj): without it "
+                         "their copies never train apart (0: exact; 0.01 changes the outputs by ~1e-3)")
     ap.add_argument("--fp32", action="store_true", help="keep float32 tensors (default: float16, as shipped)")
     a = ap.parse_args(argv)
     try:
         sd, meta, cfg = X.load_weights(a.weights)
-        wide, wcfg = widen_state_dict(sd, cfg, a.factor, a.seed, a.noise)
+        wide, wcfg = widen_state_dict(sd, cfg, a.factor, a.seed, a.noise, a.tie_noise)
         name = meta.get("igasa.dataset", "")
         iters = int(meta.get("igasa.iterations", "0") or 0)
         X.export_weights(a.out, wide, wcfg, dataset=f"{name} (widened x{a.factor} from "

@@ -54,16 +54,44 @@ def test_widened_network_computes_the_same(pair, factor, modes):
     assert (_outputs(wide, S, T, **modes)[0] - a[0]).abs().max() > 1e-3
 
 
-def test_copies_get_different_gradients(pair):
+def _copy_grads(pair, tie_noise):
     cfg, S, T = pair
     m = _perturbed(3, cfg)
-    sd, wcfg = W.widen_state_dict(m.state_dict(), m.cfg, 2, seed=0)
+    sd, wcfg = W.widen_state_dict(m.state_dict(), m.cfg, 2, seed=0, tie_noise=tie_noise)
     wide = Mo.IGASA(wcfg)
     wide.load_state_dict(sd)
     o = wide(S, T)
     (o["src"]["phi"] @ o["tgt"]["phi"].t()).pow(2).sum().backward()
-    gw = wide.hcla.in_proj_minor.weight.grad
-    assert (gw[0::2] - gw[1::2]).abs().max() > 1e-6 * gw.abs().max()
+    old = dict(m.named_parameters())
+    out = {}
+    for k, p in wide.named_parameters():
+        if p.dim() == 2 and p.shape[0] == 2 * old[k].shape[0]:     # row-copied tensors
+            g = p.grad
+            out[k] = float((g[0::2] - g[1::2]).abs().max() / g.abs().max().clamp(min=1e-30))
+    return out
+
+
+def test_copies_train_apart_only_with_tie_noise(pair):
+    plain = _copy_grads(pair, 0.0)
+    tied = {k for k in plain if W._TIED.search(k)}
+    assert "hcla.sgira.q.weight" in tied and "coarse_proj.weight" in tied and "blocks.0.self.p.weight" in tied
+    for k, d in plain.items():   # the split unties everything but the dot-product copies, which stay tied
+        if k in tied:
+            assert d < 1e-5, k
+        else:
+            assert d > 1e-4, k
+    noisy = _copy_grads(pair, 0.01)
+    assert all(d > 1e-4 for d in noisy.values()), {k: d for k, d in noisy.items() if d <= 1e-4}
+
+
+def test_tie_noise_changes_the_outputs_little(pair):
+    cfg, S, T = pair
+    m = _perturbed(2, cfg)
+    sd, wcfg = W.widen_state_dict(m.state_dict(), m.cfg, 2, seed=4, tie_noise=0.01)
+    wide = Mo.IGASA(wcfg)
+    wide.load_state_dict(sd)
+    a, b = _outputs(m, S, T), _outputs(wide, S, T)
+    assert 1e-6 < float((a[0] - b[0]).abs().max()) < 0.05
 
 
 def test_file_round_trip_and_refusals(tmp_path):
