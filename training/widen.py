@@ -139,7 +139,8 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", type=float, default=0.0, help="relative Gaussian noise on widened tensors (0: exact)")
     ap.add_argument("--tie-noise", type=float, default=0.0,
                     help="relative Gaussian noise on the tied tensors only (q, k, RPE p, coarse_proj): without it "
-                         "their copies never train apart (0: exact; 0.01 changes the outputs by ~1e-3)")
+                         "their copies never train apart (0: exact; 0.1 unties them and leaves the shipped indoor file's "
+                         "real-pair inlier ratios level, LOG session 27)")
     ap.add_argument("--fp32", action="store_true", help="keep float32 tensors (default: float16, as shipped)")
     a = ap.parse_args(argv)
     try:
