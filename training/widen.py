@@ -20,7 +20,7 @@ Every width-d vector of the interaction stage becomes its f-fold interleaved cop
 The backbone (KPConv) and fine_proj are kept.
 
     <venv>/bin/python training/widen.py --weights weights/igasa_indoor.safetensors --factor 2 \\
-        --out /tmp/wide.safetensors [--seed 0] [--noise 0]
+        --tie-noise 0.1 --out /tmp/wide.safetensors [--seed 0]
 """
 from __future__ import annotations
 
@@ -80,11 +80,10 @@ def _sinusoid_cols(w: torch.Tensor, f: int) -> torch.Tensor:
     return new
 
 
-def widen_state_dict(sd: Dict[str, torch.Tensor], cfg: dict, f: int, seed: int = 0, noise: float = 0.0,
-                     tie_noise: float = 0.0):
+def widen_state_dict(sd: Dict[str, torch.Tensor], cfg: dict, f: int, seed: int = 0, tie_noise: float = 0.0):
     """The state dict and configuration of the f-times wider network that computes what (sd, cfg) computes (up to
-    float rounding; `noise` > 0 adds N(0, (noise * std)^2) to every widened tensor, std per tensor; `tie_noise` > 0
-    adds it only to the tied tensors (_TIED), the least change that lets every copy train apart)."""
+    float rounding; `tie_noise` > 0 adds N(0, (tie_noise * std)^2), std per tensor, to the tied tensors only
+    (_TIED), the least change that lets every copy train apart)."""
     if f < 1 or int(f) != f:
         raise ValueError("factor must be a positive integer")
     f = int(f)
@@ -121,9 +120,8 @@ def widen_state_dict(sd: Dict[str, torch.Tensor], cfg: dict, f: int, seed: int =
             raise X.WeightsError(f"{k}: unexpected {v.dim()}-d tensor in the attention stage")
         if _QUERY.search(k):
             w = w * qscale
-        sigma = noise + (tie_noise if _TIED.search(k) else 0.0)
-        if sigma > 0:
-            w = w + torch.randn(w.shape, generator=gn) * (sigma * float(v.std()) if v.numel() > 1 else sigma)
+        if tie_noise > 0 and _TIED.search(k):
+            w = w + torch.randn(w.shape, generator=gn) * (tie_noise * float(v.std()) if v.numel() > 1 else tie_noise)
         if tuple(w.shape) != want:
             raise X.WeightsError(f"{k}: widened to {tuple(w.shape)}, the wide model wants {want}")
         out[k] = w.contiguous()
@@ -135,8 +133,7 @@ def main(argv=None) -> int:
     ap.add_argument("--weights", required=True, help="weights file to widen")
     ap.add_argument("--factor", type=int, default=2, help="integer width factor of hidden_dim and coarse_dim")
     ap.add_argument("--out", required=True)
-    ap.add_argument("--seed", type=int, default=0, help="seed of the column splits (and of --noise)")
-    ap.add_argument("--noise", type=float, default=0.0, help="relative Gaussian noise on widened tensors (0: exact)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the column splits (and of --tie-noise)")
     ap.add_argument("--tie-noise", type=float, default=0.0,
                     help="relative Gaussian noise on the tied tensors only (q, k, RPE p, coarse_proj): without it "
                          "their copies never train apart (0: exact; 0.1 unties them and leaves the shipped indoor file's "
@@ -145,7 +142,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     try:
         sd, meta, cfg = X.load_weights(a.weights)
-        wide, wcfg = widen_state_dict(sd, cfg, a.factor, a.seed, a.noise, a.tie_noise)
+        wide, wcfg = widen_state_dict(sd, cfg, a.factor, a.seed, a.tie_noise)
         name = meta.get("igasa.dataset", "")
         iters = int(meta.get("igasa.iterations", "0") or 0)
         X.export_weights(a.out, wide, wcfg, dataset=f"{name} (widened x{a.factor} from "

@@ -36,15 +36,20 @@ def _perturbed(seed, cfg):
     return m
 
 
+def _widened(m, factor, **kw):
+    sd, wcfg = W.widen_state_dict(m.state_dict(), m.cfg, factor, **kw)
+    wide = Mo.IGASA(wcfg)
+    wide.load_state_dict(sd)
+    return wide, sd, wcfg
+
+
 @pytest.mark.parametrize("factor", [2, 3])
 @pytest.mark.parametrize("modes", [dict(gse_mode="exact", rpe_mode="exact"), dict()])
 def test_widened_network_computes_the_same(pair, factor, modes):
     cfg, S, T = pair
     m = _perturbed(2, cfg)
-    sd, wcfg = W.widen_state_dict(m.state_dict(), m.cfg, factor, seed=4)
+    wide, sd, wcfg = _widened(m, factor, seed=4)
     assert wcfg["hidden_dim"] == factor * cfg["hidden_dim"] and wcfg["coarse_dim"] == factor * cfg["coarse_dim"]
-    wide = Mo.IGASA(wcfg)
-    wide.load_state_dict(sd)
     a, b = _outputs(m, S, T, **modes), _outputs(wide, S, T, **modes)
     for x, y in zip(a, b):
         assert (x - y).abs().max() < 2e-4
@@ -57,9 +62,7 @@ def test_widened_network_computes_the_same(pair, factor, modes):
 def _copy_grads(pair, tie_noise):
     cfg, S, T = pair
     m = _perturbed(3, cfg)
-    sd, wcfg = W.widen_state_dict(m.state_dict(), m.cfg, 2, seed=0, tie_noise=tie_noise)
-    wide = Mo.IGASA(wcfg)
-    wide.load_state_dict(sd)
+    wide, _, _ = _widened(m, 2, seed=0, tie_noise=tie_noise)
     o = wide(S, T)
     (o["src"]["phi"] @ o["tgt"]["phi"].t()).pow(2).sum().backward()
     old = dict(m.named_parameters())
@@ -87,9 +90,7 @@ def test_copies_train_apart_only_with_tie_noise(pair):
 def test_tie_noise_changes_the_outputs_little(pair):
     cfg, S, T = pair
     m = _perturbed(2, cfg)
-    sd, wcfg = W.widen_state_dict(m.state_dict(), m.cfg, 2, seed=4, tie_noise=0.01)
-    wide = Mo.IGASA(wcfg)
-    wide.load_state_dict(sd)
+    wide, _, _ = _widened(m, 2, seed=4, tie_noise=0.01)
     a, b = _outputs(m, S, T), _outputs(wide, S, T)
     assert 1e-6 < float((a[0] - b[0]).abs().max()) < 0.05
 
