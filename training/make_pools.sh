@@ -4,7 +4,7 @@
 # same as one call). Chunks whose pairs are all present are skipped: rerunning completes an interrupted pool.
 #   training/make_pools.sh [--synth build/apps/igasa_synth] [--jobs 2] [--chunk 50] [--list] POOL...
 #   POOL: a name below, or "indoor" (the scratch_all mix + its held-out pool), "lineage" (the three pools the
-#   shipped indoor file's last stage also saw), "outdoor", "object".
+#   shipped indoor file's last stage also saw), "smooth" (the TSDF-like class and its held-out pool), "outdoor", "object".
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(cd "$here/.." && pwd)"
@@ -26,6 +26,9 @@ done
 
 thick="--frames 12 --sweep-scale 2 --fragment-voxel 0.02"
 dense="--sweep-scale 2 --frames 12 --density 2.5 --fragment-voxel 0.02"
+# TSDF-like surfaces: the dense class with each fused point moved onto its 3 cm neighbourhood's plane and 2 mm of noise
+# after fusion (fine-scale roughness of real 3DMatch fragments; LOG "Session 29").
+smooth="$dense --smooth 0.03 --post-noise 0.002"
 # name | kind | seed | first | pairs | extra flags   (one row per igasa_synth call of the log)
 specs="synth_val_lowov|indoor|7171|0|24|--overlap-min 0.10 --overlap-max 0.30 --fragment-voxel 0.02
 synth_train2|indoor|5151|1000|600|--fragment-voxel 0.02
@@ -38,6 +41,9 @@ synth_train7|indoor|8686|6000|250|--overlap-min 0.10 --overlap-max 0.35 $dense
 synth_train7|indoor|8686|6250|150|--overlap-min 0.35 --overlap-max 0.70 $dense
 synth_train9|indoor|8787|9000|150|--overlap-min 0.10 --overlap-max 0.35 $dense --rotation none --wall-detail 1.5
 synth_train9|indoor|8787|9500|150|--overlap-min 0.30 --overlap-max 0.70 $dense --rotation none --wall-detail 1.5
+synth_val_smooth|indoor|7272|0|24|--overlap-min 0.10 --overlap-max 0.30 $smooth
+synth_train10|indoor|8989|10000|160|--overlap-min 0.10 --overlap-max 0.35 $smooth
+synth_train10|indoor|8989|10500|100|--overlap-min 0.35 --overlap-max 0.70 $smooth
 synth_outdoor|outdoor|6060|0|240|
 synth_outdoor_val|outdoor|7070|0|8|
 synth_outdoor_far|outdoor|6161|0|240|--overlap-min 0.25 --overlap-max 0.6
@@ -59,6 +65,7 @@ for p in "${pools[@]}"; do
   case "$p" in
     indoor) want+=(synth_val_lowov synth_train2 synth_train3 synth_train7 synth_train9) ;;
     lineage) want+=(synth_train4 synth_train5 synth_train6) ;;
+    smooth) want+=(synth_val_smooth synth_train10) ;;
     outdoor) want+=(synth_outdoor synth_outdoor_val synth_outdoor_far synth_outdoor_far_val) ;;
     object) want+=(synth_object synth_object_val synth_object2 synth_object3) ;;
     *) echo "$specs" | cut -d'|' -f1 | grep -qx "$p" || { echo "unknown pool: $p (--list)" >&2; exit 1; }

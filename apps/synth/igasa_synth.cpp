@@ -37,11 +37,11 @@ int measure(const std::string& dir, double voxel) {
     return 2;
   }
   std::sort(pairs.begin(), pairs.end());
-  double n = 0, pts = 0, planar = 0, linear = 0, curv = 0, ex = 0, ey = 0, ez = 0, top = 0, top3 = 0;
+  double n = 0, pts = 0, planar = 0, linear = 0, curv = 0, ex = 0, ey = 0, ez = 0, top = 0, top3 = 0, r25 = 0, r50 = 0;
   Eigen::Vector3d pe = Eigen::Vector3d::Zero();
   std::vector<double> hist;
-  std::printf("%-40s %5s %9s %9s %7s %7s %7s %18s %18s %12s\n", "fragment", "", "points", "@voxel", "planar", "linear",
-              "curv", "extent 5-95% (m)", "principal (m)", "plane 1 / 3");
+  std::printf("%-40s %5s %9s %9s %7s %7s %7s %18s %18s %12s %12s\n", "fragment", "", "points", "@voxel", "planar",
+              "linear", "curv", "extent 5-95% (m)", "principal (m)", "plane 1 / 3", "rough (mm)");
   for (const auto& p : pairs) {
     for (const char* side : {"src", "tgt"}) {
       igasa::Cloud c;
@@ -54,10 +54,13 @@ int measure(const std::string& dir, double voxel) {
       double p1 = 0.0, p3 = 0.0;
       for (std::size_t i = 0; i < s.plane_shares.size(); ++i) (i == 0 ? p1 : p3) += s.plane_shares[i];
       p3 += p1;
-      std::printf("%-40s %5s %9zu %9zu %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.2f %5.2f %5.2f %6.3f %5.3f\n",
+      std::printf("%-40s %5s %9zu %9zu %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.2f %5.2f %5.2f %6.3f %5.3f %5.1f %5.1f\n",
                   fs::relative(p, dir, ec).string().c_str(), side, s.points, s.points_at_voxel, s.planar_fraction,
                   s.linear_fraction, s.mean_curvature, s.extent.x(), s.extent.y(), s.extent.z(),
-                  s.principal_extent.x(), s.principal_extent.y(), s.principal_extent.z(), p1, p3);
+                  s.principal_extent.x(), s.principal_extent.y(), s.principal_extent.z(), p1, p3,
+                  1e3 * s.roughness_p25, 1e3 * s.roughness_p50);
+      r25 += s.roughness_p25;
+      r50 += s.roughness_p50;
       pe += s.principal_extent.cast<double>();
       top += p1;
       top3 += p3;
@@ -74,9 +77,9 @@ int measure(const std::string& dir, double voxel) {
     }
   }
   if (n == 0) return 1;
-  std::printf("%-40s %5s %9s %9.0f %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.2f %5.2f %5.2f %6.3f %5.3f\n", "mean", "", "",
-              pts / n, planar / n, linear / n, curv / n, ex / n, ey / n, ez / n, pe.x() / n, pe.y() / n, pe.z() / n,
-              top / n, top3 / n);
+  std::printf("%-40s %5s %9s %9.0f %7.3f %7.3f %7.4f %6.2f %5.2f %5.2f %6.2f %5.2f %5.2f %6.3f %5.3f %5.1f %5.1f\n",
+              "mean", "", "", pts / n, planar / n, linear / n, curv / n, ex / n, ey / n, ez / n, pe.x() / n, pe.y() / n,
+              pe.z() / n, top / n, top3 / n, 1e3 * r25 / n, 1e3 * r50 / n);
   std::printf("curvature histogram (%zu bins over [0, 1/3]):", hist.size());
   for (double h : hist) std::printf(" %.4f", h / n);
   std::printf("\n");
@@ -92,7 +95,7 @@ int main(int argc, char** argv) {
   int pairs = 0, first = 0, frames = -1, beams = 0, threads = 0, width = 0;
   double sweep_scale = 1.0, density = 1.0, wall_detail = 0.0, extent_min = 0.08, extent_max = 0.4;
   std::uint64_t seed = 0;
-  double omin = -1, omax = -1, voxel = -1, fragment_voxel = -1;
+  double omin = -1, omax = -1, voxel = -1, fragment_voxel = -1, aim = -1, aim_distance = 0, max_range = 0, smooth = 0, post_noise = -1;
   bool quiet = false;
   app.add_option("--kind", kind, "scene family")->check(CLI::IsMember({"indoor", "outdoor", "object"}));
   app.add_option("--pairs", pairs, "number of pairs to write (>= 1)");
@@ -125,6 +128,22 @@ int main(int argc, char** argv) {
                  "indoor architectural detail on the walls (breasts, pillars, sills, radiators, shelves, beams): "
                  "counts times this (default 0: bare walls)")
       ->check(CLI::Range(0.0, 4.0));
+  app.add_option("--aim", aim,
+                 "chance an indoor sweep aims at a piece of furniture (default 0.7 for the first fragment, 0.4 for the "
+                 "second)")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--aim-distance", aim_distance,
+                 "indoor close-up scans: an aimed first sweep starts 0.8 m to this far from its piece (m; default 0: "
+                 "anywhere in the room)")
+      ->check(CLI::Range(0.0, 10.0));
+  app.add_option("--smooth", smooth,
+                 "move each fused point onto its neighbours' plane within this radius, as a TSDF fusion smooths the "
+                 "frames into one surface (m; object: a fraction of the object's radius; default 0: off)")
+      ->check(CLI::Range(0.0, 0.2));
+  app.add_option("--post-noise", post_noise, "noise added after fusion (m, 1 sigma; object: a fraction of the object's radius; default "
+                 "0.004)")
+      ->check(CLI::Range(0.0, 0.05));
+  app.add_option("--max-range", max_range, "indoor depth cap (m; default 3.5)")->check(CLI::Range(0.5, 10.0));
   app.add_option("--width", width, "indoor depth image width (px, 4:3 aspect; default 320)")->check(CLI::Range(16, 1280));
   app.add_option("--beams", beams, "LiDAR beams, 32 or 64 (default: drawn per pair)")->check(CLI::IsMember({0, 32, 64}));
   app.add_option("--object-extent", extent_min, "object: smallest largest-extent of the scanned model (m; default 0.08)")
@@ -167,6 +186,23 @@ int main(int argc, char** argv) {
   cfg.indoor.density = density;
   cfg.indoor.wall_detail = wall_detail;
   if (width > 0) cfg.camera = DepthCameraParams::kinect(width, width * 3 / 4);
+  cfg.aim_chance = aim;
+  cfg.aim_distance = aim_distance;
+  if (aim_distance > 0 && aim_distance <= 0.8) {
+    std::cerr << "igasa_synth: --aim-distance " << aim_distance << " must be 0 (off) or above the 0.8 m it starts at\n";
+    return 2;
+  }
+  if (cfg.kind != Kind::Indoor && (aim >= 0 || aim_distance > 0 || max_range > 0)) {
+    std::cerr << "igasa_synth: --aim, --aim-distance and --max-range shape indoor sweeps only\n";
+    return 2;
+  }
+  if (cfg.kind == Kind::Outdoor && (smooth > 0 || post_noise >= 0)) {
+    std::cerr << "igasa_synth: --smooth and --post-noise shape fused depth fragments (indoor, object), not LiDAR scans\n";
+    return 2;
+  }
+  if (max_range > 0) cfg.camera.max_range = max_range;
+  cfg.fusion_smoothing = smooth;
+  if (post_noise >= 0) cfg.post_fusion_noise = post_noise;
   if (extent_min > extent_max) {
     std::cerr << "igasa_synth: --object-extent (" << extent_min << ") exceeds --object-extent-max (" << extent_max << ")\n";
     return 2;

@@ -107,12 +107,19 @@ bool sample_sweep(const Scene& s, Rng& rng, const GeneratorConfig& cfg, const Sw
     }
     double pitch0 = rng.uniform(5.0, 35.0) * kDeg;
     const double roll0 = rng.normal(0.0, 2.0) * kDeg;
-    if (!s.obstacles.empty() && rng.chance(near ? 0.4 : 0.7)) {
+    const double aim = cfg.aim_chance >= 0.0 ? cfg.aim_chance : near ? 0.4 : 0.7;
+    if (!s.obstacles.empty() && rng.chance(aim)) {
       // People scan things: aim at a piece of furniture (its box centre) rather than at a random wall.
       const Eigen::Vector3d c = s.obstacles[static_cast<std::size_t>(
                                                 rng.uniform_int(0, static_cast<int>(s.obstacles.size()) - 1))]
                                     .center()
                                     .cast<double>();
+      if (!near && cfg.aim_distance > 0.8) {
+        // A close-up scan: stand 0.8 m to aim_distance from the piece (3DMatch's fragments are mostly of things
+        // seen from 1-2 m, with less of their points on the room's largest plane than a view across the room).
+        const double a = rng.uniform(-kPi, kPi), d = rng.uniform(0.8, cfg.aim_distance);
+        p0 = Eigen::Vector3d(c.x() + d * std::cos(a), c.y() + d * std::sin(a), rng.uniform(1.1, 1.8));
+      }
       const Eigen::Vector3d d = c - p0;
       const double hd = std::hypot(d.x(), d.y());
       if (hd > 0.3) {
@@ -265,6 +272,7 @@ Cloud render_fragment(const Scene& scene, const GeneratorConfig& cfg, const Swee
     all.insert(all.end(), pts.begin(), pts.end());
   }
   Cloud out = cfg.fragment_voxel > 0.0 ? detail::voxel_centroids(all, cfg.fragment_voxel) : all;
+  if (cfg.fusion_smoothing > 0.0) out = detail::plane_smooth(out, cfg.fusion_smoothing);
   if (cfg.post_fusion_noise > 0.0) {
     // Fusion averages per-frame noise away; real fragments keep a few mm, so add it back after fusion.
     for (std::size_t i = 0; i < out.size(); ++i)
@@ -573,6 +581,9 @@ Pair Generator::indoor(int index) const {
                     {"pose_jitter_m", {cfg_.pose_jitter_min, cfg_.pose_jitter_max}},
                     {"pose_jitter_deg", {cfg_.pose_jitter_rot_min, cfg_.pose_jitter_rot_max}},
                     {"distortion_m", {c.distortion_min, c.distortion_max}}};
+  if (cfg_.aim_chance >= 0.0) meta["sensor"]["aim_chance"] = cfg_.aim_chance;
+  if (cfg_.aim_distance > 0.0) meta["sensor"]["aim_distance_m"] = cfg_.aim_distance;
+  if (cfg_.fusion_smoothing > 0.0) meta["sensor"]["fusion_smoothing_m"] = cfg_.fusion_smoothing;
   meta["fragments"] = {{"src", {{"path_m", best.s.path_m}, {"sweep_deg", best.s.sweep_deg}}},
                        {"tgt", {{"path_m", best.t.path_m}, {"sweep_deg", best.t.sweep_deg}}}};
   attribution_json(meta, lib_.get(), pair.furniture);
@@ -748,6 +759,7 @@ Pair Generator::object(int index) const {
     cam.distortion_min *= 0.2;
     cam.distortion_max *= 0.2;
     k.cam_cfg.post_fusion_noise = cfg_.post_fusion_noise * radius;
+    k.cam_cfg.fusion_smoothing = cfg_.fusion_smoothing * radius;  // as the noise: a fraction of the object's size
     k.frames_t = srng.uniform_int(1, 4);
     k.frames_s = srng.uniform_int(1, 4);
     const double arc_t = (k.frames_t - 1) * srng.uniform(10.0, 30.0) * kDeg;

@@ -35,7 +35,8 @@ RealismStats realism_stats(const Cloud& cloud, double voxel, double radius, int 
   }
   const KdTree tree(v);
   const long n = static_cast<long>(v.size());
-  std::vector<float> planarity(v.size(), -1.f), linearity(v.size(), -1.f), curvature(v.size(), -1.f);
+  std::vector<float> planarity(v.size(), -1.f), linearity(v.size(), -1.f), curvature(v.size(), -1.f),
+      rough(v.size(), -1.f);
 #pragma omp parallel for schedule(static)
   for (long i = 0; i < n; ++i) {
     std::vector<int> idx;
@@ -57,6 +58,19 @@ RealismStats realism_stats(const Cloud& cloud, double voxel, double radius, int 
     planarity[static_cast<std::size_t>(i)] = static_cast<float>((l2 - l3) / l1);
     linearity[static_cast<std::size_t>(i)] = static_cast<float>((l1 - l2) / l1);
     curvature[static_cast<std::size_t>(i)] = static_cast<float>(l3 / (l1 + l2 + l3));
+    // The same PCA at the fine radius: the spread across the local surface.
+    tree.radius(v[static_cast<std::size_t>(i)], static_cast<float>(kRoughnessRadius), 128, idx, d2);
+    if (idx.size() < 8) continue;
+    Eigen::Vector3d m2 = Eigen::Vector3d::Zero();
+    for (int j : idx) m2 += v[static_cast<std::size_t>(j)].cast<double>();
+    m2 /= static_cast<double>(idx.size());
+    Eigen::Matrix3d c2 = Eigen::Matrix3d::Zero();
+    for (int j : idx) {
+      const Eigen::Vector3d q = v[static_cast<std::size_t>(j)].cast<double>() - m2;
+      c2 += q * q.transpose();
+    }
+    const double low = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(c2, Eigen::EigenvaluesOnly).eigenvalues()[0];
+    rough[static_cast<std::size_t>(i)] = static_cast<float>(std::sqrt(std::max(0.0, low) / static_cast<double>(idx.size())));
   }
   std::size_t valid = 0, planar = 0, linear = 0;
   double csum = 0.0;
@@ -75,6 +89,14 @@ RealismStats realism_stats(const Cloud& cloud, double voxel, double radius, int 
   s.mean_curvature = csum / static_cast<double>(valid);
   for (auto& h : s.curvature_hist) h /= static_cast<double>(valid);
   s.plane_shares = plane_shares(v);
+  std::vector<float> r;
+  for (float x : rough)
+    if (x >= 0.f) r.push_back(x);
+  if (!r.empty()) {
+    std::sort(r.begin(), r.end());
+    s.roughness_p25 = r[r.size() / 4];
+    s.roughness_p50 = r[r.size() / 2];
+  }
   return s;
 }
 

@@ -19,9 +19,9 @@ struct CliRun {
   std::string out;
 };
 
-CliRun run(const std::string& args) {
+CliRun run(const std::string& args, const std::string& bin = kBin) {
   CliRun r;
-  const std::string cmd = kBin + " " + args + " 2>&1";
+  const std::string cmd = bin + " " + args + " 2>&1";
   std::unique_ptr<FILE, int (*)(FILE*)> p(popen(cmd.c_str(), "r"), pclose);
   std::array<char, 4096> buf{};
   while (fgets(buf.data(), buf.size(), p.get())) r.out += buf.data();
@@ -132,4 +132,19 @@ TEST(Cli, HelpExitsZero) {
   const CliRun r = run("--help");
   EXPECT_EQ(r.code, 0);
   EXPECT_NE(r.out.find("--features"), std::string::npos);
+}
+
+TEST(Cli, SynthRefusesSweepKnobsOutsideTheirKind) {
+  // igasa_synth's camera-sweep knobs shape indoor fragments only, and --smooth / --post-noise need a fused depth
+  // fragment: a flag that would do nothing is an error (exit 2, the flag named), and nothing is written.
+  const std::string synth = std::string(IGASA_BINARY_DIR) + "/apps/igasa_synth";
+  const std::string out = ::testing::TempDir() + "/synth_refused";
+  for (const std::string a : {"--kind outdoor --smooth 0.03", "--kind outdoor --post-noise 0.002",
+                               "--kind object --aim 1", "--kind object --max-range 2", "--aim-distance 0.5"}) {
+    const CliRun r = run(a + " --pairs 1 --out " + out, synth);
+    EXPECT_EQ(r.code, 2) << a << ": " << r.out;
+    const std::string flag = a.substr(a.rfind("--"), a.find(' ', a.rfind("--")) - a.rfind("--"));
+    EXPECT_NE(r.out.find(flag), std::string::npos) << a << ": " << r.out;
+    EXPECT_FALSE(std::ifstream(out + "/000000/src.pcd").good()) << a;
+  }
 }

@@ -201,6 +201,59 @@ TEST(Generator, SweepScaleLengthensTheCameraPathAndWidensFragments) {
   EXPECT_GT(mean_spread[1], mean_spread[0] + 0.2) << mean_spread[0] << " m vs " << mean_spread[1] << " m";
 }
 
+TEST(Generator, FusionSmoothingGivesTsdfLikeSurfacesUnderTheSameGt) {
+  // Moving each fused point onto its 3 cm neighbourhood's plane (and 2 mm of noise after fusion instead of 4) about
+  // halves the fine-scale roughness (25th percentile; measured 6.3 -> 3.3 mm on these small frames, 6.8 -> 3.2 mm on
+  // the training pools, 3DMatch's TSDF fragments 3.4 mm: LOG "Session 29"); it must keep src on tgt's surface under
+  // gt, and be recorded only when asked for.
+  double rough[2] = {0.0, 0.0}, resid[2] = {0.0, 0.0};
+  for (int k = 0; k < 2; ++k) {
+    GeneratorConfig c = small_indoor(41);
+    if (k == 1) c.fusion_smoothing = 0.03, c.post_fusion_noise = 0.002;
+    const Generator g(c, nullptr);
+    for (int i = 0; i < 3; ++i) {
+      const Pair p = g.generate(i);
+      const nlohmann::json m = nlohmann::json::parse(p.meta_json);
+      EXPECT_EQ(m["sensor"].contains("fusion_smoothing_m"), k == 1);
+      if (k == 1) {
+        EXPECT_EQ(m["sensor"]["fusion_smoothing_m"].get<double>(), 0.03);
+      }
+      rough[k] += realism_stats(p.tgt).roughness_p25 / 3.0;
+      resid[k] += median_p2plane(p.src, p.tgt, p.T_tgt_src, 0.05) / 3.0;
+    }
+  }
+  EXPECT_GT(rough[0], 0.0);
+  EXPECT_LT(rough[1], 0.6 * rough[0]) << rough[0] * 1e3 << " mm vs " << rough[1] * 1e3 << " mm";
+  EXPECT_LT(resid[1], GOOD_INDOOR) << resid[1];
+  EXPECT_LT(resid[1], resid[0]) << resid[0] << " vs " << resid[1];
+}
+
+TEST(Generator, CloseUpAimBringsTheCameraToWhatItScans) {
+  // aim_chance 1 with aim_distance 1.5 m: the first sweep starts 0.8-1.5 m from a piece of furniture and looks at
+  // it, so tgt (in that camera's upright frame, rotation none) lies nearer its origin than a view from anywhere.
+  auto median_range = [](const Cloud& c) {
+    std::vector<float> r;
+    for (const auto& p : c) r.push_back(p.norm());
+    std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
+    return static_cast<double>(r[r.size() / 2]);
+  };
+  double range[2] = {0.0, 0.0};
+  for (int k = 0; k < 2; ++k) {
+    GeneratorConfig c = small_indoor(43);
+    c.rotation = RotationMode::None;
+    if (k == 1) c.aim_chance = 1.0, c.aim_distance = 1.5;
+    const Generator g(c, nullptr);
+    for (int i = 0; i < 4; ++i) {
+      const Pair p = g.generate(i);
+      ASSERT_FALSE(p.tgt.empty());
+      range[k] += median_range(p.tgt) / 4.0;
+      const nlohmann::json m = nlohmann::json::parse(p.meta_json);
+      EXPECT_EQ(m["sensor"].contains("aim_distance_m"), k == 1);
+    }
+  }
+  EXPECT_LT(range[1], range[0] - 0.1) << range[0] << " m vs " << range[1] << " m";
+}
+
 TEST(Generator, FurnitureDensityScalesTheItemsPlaced) {
   // Same seeds, density 2.5 against 1: more furniture and clutter per room (placement is limited by floor and
   // surface room, so the ratio is below 2.5), and the factor is recorded.
@@ -395,6 +448,24 @@ TEST(Stats, PlanarityOfPlaneAndNoise) {
   EXPECT_GT(sn.mean_curvature, 0.1);
   EXPECT_GT(histogram_distance(sp.curvature_hist, sn.curvature_hist), 0.8);
   EXPECT_DOUBLE_EQ(histogram_distance(sp.curvature_hist, sp.curvature_hist), 0.0);
+}
+
+TEST(Stats, RoughnessIsTheSpreadAcrossTheSurface) {
+  // A 1 cm grid on a plane: no spread; the same grid with 3 mm of normal noise: about 3 mm at the median (the
+  // neighbourhood PCA fits its own plane, so slightly under), in either case far from the other.
+  Cloud flat, rough;
+  igasa::synth::Rng rng(5);
+  for (int i = 0; i < 80; ++i)
+    for (int j = 0; j < 80; ++j) {
+      flat.emplace_back(0.005f + 0.01f * i, 0.005f + 0.01f * j, 0.005f);
+      rough.emplace_back(0.005f + 0.01f * i, 0.005f + 0.01f * j, 0.005f + static_cast<float>(rng.normal(0.0, 0.003)));
+    }
+  const RealismStats a = realism_stats(flat, 0.01), b = realism_stats(rough, 0.01);
+  EXPECT_LT(a.roughness_p50, 2e-4);
+  EXPECT_LE(a.roughness_p25, a.roughness_p50);
+  EXPECT_GT(b.roughness_p50, 0.0022);
+  EXPECT_LT(b.roughness_p50, 0.0032);
+  EXPECT_LT(b.roughness_p25, b.roughness_p50);
 }
 
 TEST(Stats, PrincipalExtentDoesNotDependOnTheFrame) {

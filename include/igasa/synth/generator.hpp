@@ -56,8 +56,11 @@ struct GeneratorConfig {
   double object_extent_max = 0.4;          ///< object: largest largest-extent of the scanned model (m)
   int frames = 6;                          ///< depth frames fused per indoor fragment
   double sweep_scale = 1.0;                ///< multiplies an indoor sweep's path (0.2-0.8 m) and turn (10-45 deg)
+  double aim_chance = -1.0;                ///< chance an indoor sweep aims at a piece of furniture; < 0: 0.7 (0.4 near)
+  double aim_distance = 0.0;               ///< > 0: an aimed first sweep starts 0.8 m to this far from its piece (m)
   DepthCameraParams camera = DepthCameraParams::kinect(320, 240);  ///< indoor sensor
-  double post_fusion_noise = 0.004;        ///< isotropic noise added after fusion (m, 1 sigma): survives averaging
+  double post_fusion_noise = 0.004;        ///< isotropic noise added after fusion (m, 1 sigma; objects: times the radius): survives averaging
+  double fusion_smoothing = 0.0;           ///< > 0: each fused point moves onto its neighbours' plane within this radius (m; objects: times the radius), as a TSDF's surface does
   double pose_jitter_min = 0.005;          ///< per-frame pose error, translation, lower bound (m)
   double pose_jitter_max = 0.010;          ///< per-frame pose error, translation, upper bound (m)
   double pose_jitter_rot_min = 0.2;        ///< per-frame pose error, rotation, lower bound (deg)

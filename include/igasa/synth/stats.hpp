@@ -24,7 +24,15 @@ struct RealismStats {
   double mean_curvature = 0.0;      ///< mean surface variation l3 / (l1 + l2 + l3)
   std::vector<double> curvature_hist;  ///< normalised histogram of surface variation over [0, 1/3]
   std::vector<double> plane_shares;    ///< shares of the points on the 3 largest planes (greedy RANSAC, 3 cm)
+  /// Fine-scale roughness: 25th and 50th percentile of the out-of-plane spread sqrt(l3 / n) of the neighbourhoods
+  /// within @ref kRoughnessRadius (m). Real 3DMatch fragments (TSDF surfaces) are smoother than a centroid-fused
+  /// stack of noisy depth frames at this scale.
+  double roughness_p25 = 0.0;
+  double roughness_p50 = 0.0;  ///< see roughness_p25 (m)
 };
+
+/// @brief Neighbourhood radius of RealismStats::roughness_p25 / p50 (m).
+constexpr double kRoughnessRadius = 0.06;
 
 /// @brief Statistics of @p cloud at @p voxel (m), PCA over neighbours within @p radius (m; at least 6 neighbours).
 RealismStats realism_stats(const Cloud& cloud, double voxel = 0.025, double radius = 0.1, int bins = 20);
