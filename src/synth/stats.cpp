@@ -37,12 +37,8 @@ RealismStats realism_stats(const Cloud& cloud, double voxel, double radius, int 
   const long n = static_cast<long>(v.size());
   std::vector<float> planarity(v.size(), -1.f), linearity(v.size(), -1.f), curvature(v.size(), -1.f),
       rough(v.size(), -1.f);
-#pragma omp parallel for schedule(static)
-  for (long i = 0; i < n; ++i) {
-    std::vector<int> idx;
-    std::vector<float> d2;
-    tree.radius(v[static_cast<std::size_t>(i)], static_cast<float>(radius), 128, idx, d2);
-    if (idx.size() < 6) continue;
+  // Eigenvalues (ascending, clamped at 0) of the scatter of the points v[idx] about their mean.
+  const auto scatter_eigenvalues = [&v](const std::vector<int>& idx) {
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     for (int j : idx) mean += v[static_cast<std::size_t>(j)].cast<double>();
     mean /= static_cast<double>(idx.size());
@@ -51,26 +47,28 @@ RealismStats realism_stats(const Cloud& cloud, double voxel, double radius, int 
       const Eigen::Vector3d q = v[static_cast<std::size_t>(j)].cast<double>() - mean;
       cov += q * q.transpose();
     }
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-    const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);  // ascending: l3, l2, l1
-    const double l1 = ev[2], l2 = ev[1], l3 = ev[0];
-    if (!(l1 > 0.0)) continue;
-    planarity[static_cast<std::size_t>(i)] = static_cast<float>((l2 - l3) / l1);
-    linearity[static_cast<std::size_t>(i)] = static_cast<float>((l1 - l2) / l1);
-    curvature[static_cast<std::size_t>(i)] = static_cast<float>(l3 / (l1 + l2 + l3));
-    // The same PCA at the fine radius: the spread across the local surface.
-    tree.radius(v[static_cast<std::size_t>(i)], static_cast<float>(kRoughnessRadius), 128, idx, d2);
-    if (idx.size() < 8) continue;
-    Eigen::Vector3d m2 = Eigen::Vector3d::Zero();
-    for (int j : idx) m2 += v[static_cast<std::size_t>(j)].cast<double>();
-    m2 /= static_cast<double>(idx.size());
-    Eigen::Matrix3d c2 = Eigen::Matrix3d::Zero();
-    for (int j : idx) {
-      const Eigen::Vector3d q = v[static_cast<std::size_t>(j)].cast<double>() - m2;
-      c2 += q * q.transpose();
+    return Eigen::Vector3d(
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov, Eigen::EigenvaluesOnly).eigenvalues().cwiseMax(0.0));
+  };
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < n; ++i) {
+    const std::size_t u = static_cast<std::size_t>(i);
+    std::vector<int> idx;
+    std::vector<float> d2;
+    tree.radius(v[u], static_cast<float>(radius), 128, idx, d2);
+    if (idx.size() >= 6) {
+      const Eigen::Vector3d ev = scatter_eigenvalues(idx);  // ascending: l3, l2, l1
+      const double l1 = ev[2], l2 = ev[1], l3 = ev[0];
+      if (l1 > 0.0) {
+        planarity[u] = static_cast<float>((l2 - l3) / l1);
+        linearity[u] = static_cast<float>((l1 - l2) / l1);
+        curvature[u] = static_cast<float>(l3 / (l1 + l2 + l3));
+      }
     }
-    const double low = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(c2, Eigen::EigenvaluesOnly).eigenvalues()[0];
-    rough[static_cast<std::size_t>(i)] = static_cast<float>(std::sqrt(std::max(0.0, low) / static_cast<double>(idx.size())));
+    // The spread across the local surface at the fine radius: the smallest eigenvalue per point, as a deviation.
+    tree.radius(v[u], static_cast<float>(kRoughnessRadius), 128, idx, d2);
+    if (idx.size() >= 8)
+      rough[u] = static_cast<float>(std::sqrt(scatter_eigenvalues(idx)[0] / static_cast<double>(idx.size())));
   }
   std::size_t valid = 0, planar = 0, linear = 0;
   double csum = 0.0;
