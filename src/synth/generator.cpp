@@ -1,5 +1,6 @@
 #include "igasa/synth/generator.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -260,6 +261,42 @@ Cloud preview_points(const Preview& p, double voxel) {
   return detail::voxel_centroids(all, voxel);  // area-weighted like the voxel overlap measure
 }
 
+/// Each point of @p in moved onto the least-squares plane of its neighbours within @p radius (m; itself included;
+/// fewer than 5 neighbours: left where it is). A TSDF fusion averages the frames' depths along the surface normal
+/// into one smooth surface; a centroid grid keeps their spread (noise and drift between frames) as thickness.
+/// Deterministic: the kd-tree lists neighbours by distance, then index.
+Cloud plane_smooth(const Cloud& in, double radius) {
+  if (in.empty() || !(radius > 0.0)) return in;
+  const KdTree tree(in);
+  Cloud out(in.size());
+#pragma omp parallel for schedule(static)
+  for (std::int64_t ii = 0; ii < static_cast<std::int64_t>(in.size()); ++ii) {
+    const std::size_t i = static_cast<std::size_t>(ii);
+    const Eigen::Vector3f& p = in[i];
+    std::vector<int> idx;
+    std::vector<float> d2;
+    tree.radius(p, static_cast<float>(radius), 0, idx, d2);
+    if (idx.size() < 5) {
+      out[i] = p;
+      continue;
+    }
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d sq = Eigen::Matrix3d::Zero();
+    for (int j : idx) {
+      const Eigen::Vector3d d = (in[static_cast<std::size_t>(j)] - p).cast<double>();
+      sum += d;  // relative to p: keeps the covariance well conditioned far from the origin
+      sq += d * d.transpose();
+    }
+    const double n = static_cast<double>(idx.size());
+    const Eigen::Vector3d mean = sum / n;
+    const Eigen::Matrix3d cov = sq / n - mean * mean.transpose();
+    const Eigen::Vector3d nrm = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors().col(0);
+    // p sits at the origin of the relative frame: move it along the normal onto the plane through the mean.
+    out[i] = (p.cast<double>() + nrm * nrm.dot(mean)).cast<float>();
+  }
+  return out;
+}
+
 Cloud render_fragment(const Scene& scene, const GeneratorConfig& cfg, const Sweep& s, std::uint64_t key) {
   const DistortionField dist =
       DistortionField::random(hash_key(key, 1), cfg.camera.distortion_min, cfg.camera.distortion_max);
@@ -272,7 +309,7 @@ Cloud render_fragment(const Scene& scene, const GeneratorConfig& cfg, const Swee
     all.insert(all.end(), pts.begin(), pts.end());
   }
   Cloud out = cfg.fragment_voxel > 0.0 ? detail::voxel_centroids(all, cfg.fragment_voxel) : all;
-  if (cfg.fusion_smoothing > 0.0) out = detail::plane_smooth(out, cfg.fusion_smoothing);
+  if (cfg.fusion_smoothing > 0.0) out = plane_smooth(out, cfg.fusion_smoothing);
   if (cfg.post_fusion_noise > 0.0) {
     // Fusion averages per-frame noise away; real fragments keep a few mm, so add it back after fusion.
     for (std::size_t i = 0; i < out.size(); ++i)

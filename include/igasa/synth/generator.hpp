@@ -59,8 +59,11 @@ struct GeneratorConfig {
   double aim_chance = -1.0;                ///< chance an indoor sweep aims at a piece of furniture; < 0: 0.7 (0.4 near)
   double aim_distance = 0.0;               ///< > 0: an aimed first sweep starts 0.8 m to this far from its piece (m)
   DepthCameraParams camera = DepthCameraParams::kinect(320, 240);  ///< indoor sensor
-  double post_fusion_noise = 0.004;        ///< isotropic noise added after fusion (m, 1 sigma; objects: times the radius): survives averaging
-  double fusion_smoothing = 0.0;           ///< > 0: each fused point moves onto its neighbours' plane within this radius (m; objects: times the radius), as a TSDF's surface does
+  /// Isotropic noise added after fusion (m, 1 sigma; objects: times the object's radius): survives averaging.
+  double post_fusion_noise = 0.004;
+  /// > 0: each fused point moves onto its neighbours' plane within this radius (m; objects: times the object's
+  /// radius), as a TSDF fusion smooths the frames into one surface.
+  double fusion_smoothing = 0.0;
   double pose_jitter_min = 0.005;          ///< per-frame pose error, translation, lower bound (m)
   double pose_jitter_max = 0.010;          ///< per-frame pose error, translation, upper bound (m)
   double pose_jitter_rot_min = 0.2;        ///< per-frame pose error, rotation, lower bound (deg)
