@@ -84,7 +84,7 @@ int main(int argc, char** argv) {
                ": global point-cloud registration (IGASA). Prints the 4x4 transform mapping SRC into TGT's frame."};
   std::string src_path, tgt_path, out_path, config_path, weights_path, features, units, gt_path, guess_path;
   double voxel = -1.0;
-  int threads = -1;
+  int threads = -1, ensemble = -1;
   bool json = false, dump = false;
   app.add_option("source", src_path, "source cloud (.pcd or .ply)");
   app.add_option("target", tgt_path, "target cloud (.pcd or .ply)");
@@ -98,6 +98,9 @@ int main(int argc, char** argv) {
   app.add_option("--voxel", voxel, "voxel size in metres (0 = automatic / from the weights)");
   app.add_option("--units", units, "unit of the input coordinates: m, cm or mm")->check(CLI::IsMember({"m", "cm", "mm"}));
   app.add_option("--threads", threads, "OpenMP threads (0 = all)");
+  app.add_option("--ensemble", ensemble,
+                 "learned.ensemble: re-posed copies of each cloud the network also describes, descriptors averaged "
+                 "(0 = off; each copy costs one more network pass)");
   app.add_option("--guess", guess_path, "initial guess: 4x4 row-major text file (pre-transforms the source)");
   app.add_option("--gt", gt_path, "ground truth 4x4 (src -> tgt): also print rotation / translation errors");
   app.add_flag("--json", json, "print the result as JSON");
@@ -117,6 +120,7 @@ int main(int argc, char** argv) {
     if (voxel >= 0) cfg.voxel_size = voxel;
     if (!units.empty()) cfg.units = units;
     if (threads >= 0) cfg.num_threads = threads;
+    if (ensemble != -1) cfg.learned.ensemble = ensemble;
     cfg.validate();
   } catch (const igasa::Error& e) {
     std::fprintf(stderr, "igasa_register: config error: %s\n", e.what());

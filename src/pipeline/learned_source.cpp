@@ -9,6 +9,7 @@
 
 #include "igasa/core/errors.hpp"
 #include "igasa/model/model.hpp"
+#include "igasa/pipeline/search.hpp"
 #include "../core/parallel.hpp"
 #include "../core/format.hpp"
 #include "../core/shipped_file.hpp"
@@ -30,7 +31,51 @@ struct LearnedDescriptors : Descriptors {
   std::size_t cells = 0;  // superpoint cells of the uncropped level 0 (whether a superpoint cap cut this cloud)
   mutable std::mutex mu;  // guards the lazily built state below
   mutable std::shared_ptr<const model::EncodedCloud> enc;
+  // learned.ensemble: the cloud re-posed by ensemble_rotation(k) about `centre` and voxelized again (network units)
+  Eigen::Vector3f centre = Eigen::Vector3f::Zero();
+  std::vector<Cloud> views;
+  mutable std::vector<std::shared_ptr<const model::EncodedCloud>> view_enc;
 };
+
+/// Rotation k (1-based) of the descriptor ensemble: a fixed, well-spread set (axes on a Fibonacci sphere, angles
+/// 90-180 deg by the golden ratio), so the result is deterministic and the same for every cloud.
+Eigen::Matrix3f ensemble_rotation(int k, int count) {
+  const double golden = 0.5 * (std::sqrt(5.0) - 1.0), pi = 3.14159265358979323846;
+  const double z = 1.0 - (2.0 * (k - 1) + 1.0) / count, r = std::sqrt(std::max(0.0, 1.0 - z * z));
+  const double az = 2.0 * pi * golden * (k - 1);
+  const double frac = k * golden - std::floor(k * golden);
+  const Eigen::Vector3d axis(r * std::cos(az), r * std::sin(az), z);
+  return Eigen::AngleAxisd(pi * (0.5 + 0.5 * frac), axis.normalized()).toRotationMatrix().cast<float>();
+}
+
+/// Adds to @p acc (rows of the base cloud's points @p base) the descriptor rows @p feat of the nearest point of
+/// @p pts, the base points moved by @p R about @p c first; base points with no view point within @p radius (m:
+/// a view cropped elsewhere) get nothing from it.
+void accumulate_view(nn::Tensor& acc, const Cloud& base, const nn::Tensor& feat, const Cloud& pts,
+                     const Eigen::Matrix3f& R, const Eigen::Vector3f& c, float radius) {
+  if (pts.empty()) return;
+  const KdTree tree(pts);
+  const int dim = static_cast<int>(acc.size(1));
+  const float r2 = radius * radius;
+  for (std::size_t i = 0; i < base.size(); ++i) {
+    const int j = tree.nearest_within(R * (base[i] - c) + c, r2);
+    if (j < 0) continue;
+    float* a = acc.row(static_cast<std::int64_t>(i));
+    const float* f = feat.row(j);
+    for (int e = 0; e < dim; ++e) a[e] += f[e];
+  }
+}
+
+void normalize_rows(nn::Tensor& t) {
+  const int dim = static_cast<int>(t.size(1));
+  for (std::int64_t i = 0; i < t.size(0); ++i) {
+    float* a = t.row(i);
+    double n = 0;
+    for (int e = 0; e < dim; ++e) n += static_cast<double>(a[e]) * a[e];
+    const float inv = n > 0 ? static_cast<float>(1.0 / std::sqrt(n)) : 0.f;
+    for (int e = 0; e < dim; ++e) a[e] *= inv;
+  }
+}
 
 /// Loaded models are shared process-wide by path: one set of weights serves every Registration and thread.
 std::shared_ptr<const model::Model> shared_model(const std::string& path) {
@@ -82,6 +127,26 @@ class LearnedSource : public CorrespondenceSource {
     const std::size_t cap =
         cap_ > 0 ? cap_ : static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints));
     d->level0 = crop_to_cells(d->level0, cell, cap, &d->cells);
+    const int views = cfg.learned.ensemble;
+    if (views > 0 && !d->level0.empty()) {
+      // Re-posed copies voxelized again from the raw points: the network is not exactly invariant to the voxel grid
+      // (MODEL_SPEC 2.5), so descriptors averaged over several samplings of the same surface are more stable.
+      Eigen::Vector3d m = Eigen::Vector3d::Zero();
+      for (const auto& p : d->level0) m += p.cast<double>();
+      d->centre = (m / static_cast<double>(d->level0.size())).cast<float>();
+      const float s = static_cast<float>(sc);
+      for (int k = 1; k <= views; ++k) {
+        const Eigen::Matrix3f R = ensemble_rotation(k, views);
+        Cloud moved(c.raw.size());
+        for (std::size_t i = 0; i < moved.size(); ++i) moved[i] = R * (c.raw[i] * s - d->centre) + d->centre;
+        d->views.push_back(crop_to_cells(model_->stride_cap(voxel_downsample(moved, v0)), cell, cap));
+        if (d->views.back().empty()) {  // no raw points kept (a prepared cloud without them): the plain pass only
+          d->views.clear();
+          break;
+        }
+      }
+      d->view_enc.resize(d->views.size());
+    }
     if (coarsen_ != 1.0) {
       // Whether the earlier pass cropped this cloud: its superpoints at that pass's geometry (the skip's count).
       Cloud fine(c.points.size());
@@ -133,9 +198,15 @@ class LearnedSource : public CorrespondenceSource {
     const std::shared_ptr<const model::EncodedCloud> ea = a.enc, eb = b.enc;
     if (la.owns_lock()) la.unlock();
     if (lb.owns_lock()) lb.unlock();
-    const model::ForwardResult fr = model_->forward_encoded(*ea, *eb, opt);
+    model::ForwardResult fr = model_->forward_encoded(*ea, *eb, opt);
     for (const auto& st : fr.timings.stages) timings.add("model_" + st.first, st.second);
     timings.add("model", since(t0));
+    const std::size_t views = std::min(a.views.size(), b.views.size());
+    if (views > 0) {
+      t0 = std::chrono::steady_clock::now();
+      ensemble(a, b, views, fr, opt);
+      timings.add("model_ensemble", since(t0));
+    }
     t0 = std::chrono::steady_clock::now();
     const model::CloudFeatures& S = fr.src;
     const model::CloudFeatures& T = fr.tgt;
@@ -312,6 +383,46 @@ class LearnedSource : public CorrespondenceSource {
   }
 
  private:
+  /// learned.ensemble: the network on each re-posed view of both clouds; every base node's and level-1 point's
+  /// descriptors become the normalized sum of its own and its nearest view points' (in the view's pose).
+  void ensemble(const LearnedDescriptors& a, const LearnedDescriptors& b, std::size_t views, model::ForwardResult& fr,
+                const model::ForwardOptions& opt) const {
+    const auto& mc = model_->config();
+    const float cell = static_cast<float>(mc.voxel_size * std::ldexp(1.0, mc.minor_level));
+    const float v1 = static_cast<float>(mc.voxel_size * 2.0);
+    for (std::size_t k = 0; k < views; ++k) {
+      const Eigen::Matrix3f R = ensemble_rotation(static_cast<int>(k) + 1, static_cast<int>(views));
+      std::shared_ptr<const model::EncodedCloud> e[2];
+      {
+        std::unique_lock<std::mutex> la(a.mu, std::defer_lock), lb(b.mu, std::defer_lock);
+        if (&a == &b) la.lock();
+        else std::lock(la, lb);
+        const LearnedDescriptors* both[2] = {&a, &b};
+        const bool cold[2] = {!a.view_enc[k], !b.view_enc[k] && &a != &b};
+        if (cold[0] && cold[1]) {
+          auto p = model_->encode_clouds(model_->preprocess_voxelized(a.views[k]),
+                                         model_->preprocess_voxelized(b.views[k]), opt);
+          a.view_enc[k] = std::move(p.first);
+          b.view_enc[k] = std::move(p.second);
+        } else {
+          for (int i = 0; i < 2; ++i)
+            if (cold[i]) both[i]->view_enc[k] = model_->encode_cloud(model_->preprocess_voxelized(both[i]->views[k]), opt);
+        }
+        e[0] = a.view_enc[k];
+        e[1] = b.view_enc[k];
+      }
+      const model::ForwardResult v = model_->forward_encoded(*e[0], *e[1], opt);
+      accumulate_view(fr.src.phi, fr.src.minor_points(), v.src.phi, v.src.minor_points(), R, a.centre, cell);
+      accumulate_view(fr.tgt.phi, fr.tgt.minor_points(), v.tgt.phi, v.tgt.minor_points(), R, b.centre, cell);
+      accumulate_view(fr.src.delta, fr.src.fine_points(), v.src.delta, v.src.fine_points(), R, a.centre, v1);
+      accumulate_view(fr.tgt.delta, fr.tgt.fine_points(), v.tgt.delta, v.tgt.fine_points(), R, b.centre, v1);
+    }
+    normalize_rows(fr.src.phi);
+    normalize_rows(fr.tgt.phi);
+    normalize_rows(fr.src.delta);
+    normalize_rows(fr.tgt.delta);
+  }
+
   /// cloud multiplier before the network: the configured geometry's, coarsened
   double net_scale() const { return coarsen_ != 1.0 ? scale_ / coarsen_ : scale_; }
 

@@ -71,6 +71,21 @@ TEST(Cli, DumpConfigIsValidYamlOfEveryKey) {
   EXPECT_EQ(run("--config " + f + " --dump-config").code, 0);
 }
 
+TEST(Cli, EnsembleFlagSetsTheKeyAndIsRangeChecked) {
+  const CliRun r = run("--dump-config --ensemble 3");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("ensemble: 3"), std::string::npos) << r.out;
+  const CliRun bad = run("--dump-config --ensemble 99");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.out.find("learned.ensemble"), std::string::npos) << bad.out;
+  // the learned path with two extra views still registers the example pair, and times the views
+  const CliRun j = run(kEx + "/src.pcd " + kEx + "/tgt.pcd --features learned --ensemble 2 --json --gt " + kEx + "/gt.txt");
+  ASSERT_EQ(j.code, 0) << j.out;
+  const auto v = nlohmann::json::parse(j.out);
+  EXPECT_LT(v["rre_deg"].get<double>(), 2.0);
+  EXPECT_GT(v["timings_s"]["model_ensemble"].get<double>(), 0.0);
+}
+
 TEST(Cli, BadInputsExitWithTwoAndAMessage) {
   const std::string garbage = tmp("garbage.pcd", "this is not a point cloud\n\x01\x02\x03");
   const std::string empty = tmp("empty.pcd", "");

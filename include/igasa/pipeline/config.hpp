@@ -45,6 +45,10 @@ struct LearnedConfig {
   /// At 2 the outdoor gate registered 67 of 67 runs instead of 65 (valid 65 vs 62, none wrong); it never ran on
   /// the indoor gate's fragments, which are not cropped (training/LOG.md session 24)
   double coarse_pass_factor = 2.0;
+  /// re-posed copies of each cloud the network also describes (0 = off, at most 16): each copy is turned by a
+  /// fixed rotation and voxelized again, and every descriptor becomes the normalized mean over the copies (costs
+  /// that many more network passes)
+  int ensemble = 0;
 };
 
 /// @brief Compatibility-graph seeding (T_init) and the paper's geometric top-k.
