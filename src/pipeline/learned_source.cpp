@@ -37,15 +37,18 @@ struct LearnedDescriptors : Descriptors {
   mutable std::vector<std::shared_ptr<const model::EncodedCloud>> view_enc;
 };
 
-/// Rotation k (1-based) of the descriptor ensemble: a fixed, well-spread set (axes on a Fibonacci sphere, angles
-/// 90-180 deg by the golden ratio), so the result is deterministic and the same for every cloud.
-Eigen::Matrix3f ensemble_rotation(int k, int count) {
-  const double golden = 0.5 * (std::sqrt(5.0) - 1.0), pi = 3.14159265358979323846;
-  const double z = 1.0 - (2.0 * (k - 1) + 1.0) / count, r = std::sqrt(std::max(0.0, 1.0 - z * z));
-  const double az = 2.0 * pi * golden * (k - 1);
-  const double frac = k * golden - std::floor(k * golden);
+/// Rotation k (1-based) of the descriptor ensemble: a fixed, well-spread sequence (axes and angles from the
+/// low-discrepancy fractions of k times irrational steps, angles 90-180 deg), the same for every cloud and every
+/// ensemble size, so views of clouds described with different sizes still match one for one.
+Eigen::Matrix3f ensemble_rotation(int k) {
+  const double pi = 3.14159265358979323846;
+  auto frac = [](double x) { return x - std::floor(x); };
+  const double z = 2.0 * frac(k * 0.41421356237309505) - 1.0, r = std::sqrt(std::max(0.0, 1.0 - z * z));
+  const double az = 2.0 * pi * frac(k * 0.61803398874989485);
   const Eigen::Vector3d axis(r * std::cos(az), r * std::sin(az), z);
-  return Eigen::AngleAxisd(pi * (0.5 + 0.5 * frac), axis.normalized()).toRotationMatrix().cast<float>();
+  return Eigen::AngleAxisd(pi * (0.5 + 0.5 * frac(k * 0.73205080756887729)), axis.normalized())
+      .toRotationMatrix()
+      .cast<float>();
 }
 
 /// Adds to @p acc (rows of the base cloud's points @p base) the descriptor rows @p feat of the nearest point of
@@ -136,7 +139,7 @@ class LearnedSource : public CorrespondenceSource {
       d->centre = (m / static_cast<double>(d->level0.size())).cast<float>();
       const float s = static_cast<float>(sc);
       for (int k = 1; k <= views; ++k) {
-        const Eigen::Matrix3f R = ensemble_rotation(k, views);
+        const Eigen::Matrix3f R = ensemble_rotation(k);
         Cloud moved(c.raw.size());
         for (std::size_t i = 0; i < moved.size(); ++i) moved[i] = R * (c.raw[i] * s - d->centre) + d->centre;
         d->views.push_back(crop_to_cells(model_->stride_cap(voxel_downsample(moved, v0)), cell, cap));
@@ -391,7 +394,7 @@ class LearnedSource : public CorrespondenceSource {
     const float cell = static_cast<float>(mc.voxel_size * std::ldexp(1.0, mc.minor_level));
     const float v1 = static_cast<float>(mc.voxel_size * 2.0);
     for (std::size_t k = 0; k < views; ++k) {
-      const Eigen::Matrix3f R = ensemble_rotation(static_cast<int>(k) + 1, static_cast<int>(views));
+      const Eigen::Matrix3f R = ensemble_rotation(static_cast<int>(k) + 1);
       std::shared_ptr<const model::EncodedCloud> e[2];
       {
         std::unique_lock<std::mutex> la(a.mu, std::defer_lock), lb(b.mu, std::defer_lock);
