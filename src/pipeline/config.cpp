@@ -84,7 +84,8 @@ const std::vector<std::pair<std::string, Section>>& schema() {
                    {"first_pass_superpoints",
                     field(&RegistrationConfig::learned, &LearnedConfig::first_pass_superpoints)},
                    {"coarse_pass_factor", field(&RegistrationConfig::learned, &LearnedConfig::coarse_pass_factor)},
-                   {"ensemble", field(&RegistrationConfig::learned, &LearnedConfig::ensemble)}}},
+                   {"ensemble", field(&RegistrationConfig::learned, &LearnedConfig::ensemble)},
+                   {"ensemble_pass", field(&RegistrationConfig::learned, &LearnedConfig::ensemble_pass)}}},
       {"consistency",
        {{"sigma_factor", field(&RegistrationConfig::consistency, &ConsistencyConfig::sigma_factor)},
         {"inlier_factor", field(&RegistrationConfig::consistency, &ConsistencyConfig::inlier_factor)},
@@ -175,6 +176,7 @@ void RegistrationConfig::validate() const {
   require(learned.coarse_pass_factor == 0 || (learned.coarse_pass_factor > 1 && learned.coarse_pass_factor <= 16),
           "learned.coarse_pass_factor must be 0 (off) or in (1, 16]");
   require(learned.ensemble >= 0 && learned.ensemble <= 16, "learned.ensemble must be in [0, 16]");
+  require(learned.ensemble_pass >= 0 && learned.ensemble_pass <= 16, "learned.ensemble_pass must be in [0, 16]");
   require(consistency.sigma_factor > 0 && consistency.inlier_factor > 0, "consistency factors must be > 0");
   require(consistency.num_seeds >= 1 && consistency.seed_k >= 2, "consistency.num_seeds >= 1 and seed_k >= 2");
   require(consistency.max_candidates >= 3 && consistency.max_candidates <= 50000,

@@ -102,9 +102,11 @@ class LearnedSource : public CorrespondenceSource {
   ///        this pass follows (0: none), whose work it repeats (or, coarsened, need not redo) when neither cloud
   ///        had more superpoints than that there. @param coarsen runs the network at this many times its voxel
   ///        (1: at the geometry of @p scale). @param named: a later pass follows this one (its results say so).
+  ///        @param views re-posed copies of each cloud (-1: learned.ensemble; > 0: the confirming ensemble pass).
   explicit LearnedSource(std::shared_ptr<const model::Model> m, double scale = 1.0, std::size_t cap = 0,
-                         std::size_t follows = 0, double coarsen = 1.0, bool named = false)
-      : model_(std::move(m)), scale_(scale), cap_(cap), follows_(follows), coarsen_(coarsen), named_(named) {}
+                         std::size_t follows = 0, double coarsen = 1.0, bool named = false, int views = -1)
+      : model_(std::move(m)), scale_(scale), cap_(cap), follows_(follows), coarsen_(coarsen), named_(named),
+        views_(views) {}
   std::string name() const override { return "learned"; }
 
   std::shared_ptr<const Descriptors> describe(const PreparedCloud& c, const RegistrationConfig& cfg,
@@ -130,7 +132,7 @@ class LearnedSource : public CorrespondenceSource {
     const std::size_t cap =
         cap_ > 0 ? cap_ : static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints));
     d->level0 = crop_to_cells(d->level0, cell, cap, &d->cells);
-    const int views = cfg.learned.ensemble;
+    const int views = views_ >= 0 ? views_ : cfg.learned.ensemble;
     if (views > 0 && !d->level0.empty()) {
       // Re-posed copies voxelized again from the raw points: the network is not exactly invariant to the voxel grid
       // (MODEL_SPEC 2.5), so descriptors averaged over several samplings of the same surface are more stable.
@@ -373,10 +375,13 @@ class LearnedSource : public CorrespondenceSource {
   }
 
   std::string pass_note() const override {
+    if (views_ > 0) return "pass with " + std::to_string(views_) + " re-posed copies";
     if (cap_ > 0) return "first pass on " + std::to_string(cap_) + " superpoints";
     if (coarsen_ != 1.0) return "pass at " + detail::fmt(coarsen_) + "x the network's voxel";
     return follows_ > 0 || named_ ? "full pass" : "";
   }
+
+  bool replaces_invalid_earlier() const override { return views_ <= 0; }
 
   bool repeats_earlier(const Descriptors& sd, const Descriptors& td) const override {
     if (follows_ == 0) return false;
@@ -434,6 +439,7 @@ class LearnedSource : public CorrespondenceSource {
   std::size_t cap_ = 0, follows_ = 0;
   double coarsen_ = 1.0;
   bool named_ = false;
+  int views_ = -1;
 };
 
 // A bare file name (no '/') is looked up like the default file: $IGASA_WEIGHTS_DIR, the installed weights folder,
@@ -469,11 +475,13 @@ std::vector<std::shared_ptr<const CorrespondenceSource>> make_learned_sources(co
   const auto full = static_cast<std::size_t>(std::max(0LL, cfg.limits.learned_max_superpoints));
   // The coarse pass only makes sense after a pass that may crop.
   const bool coarse = cfg.learned.coarse_pass_factor > 1.0 && full > 0;
+  const int confirm = cfg.learned.ensemble_pass;
   std::vector<std::shared_ptr<const CorrespondenceSource>> out;
   const bool two = first > 0 && (full == 0 || first < full);
   if (two) out.push_back(std::make_shared<LearnedSource>(m, scale, first));
-  out.push_back(std::make_shared<LearnedSource>(m, scale, 0, two ? first : 0, 1.0, coarse));
+  out.push_back(std::make_shared<LearnedSource>(m, scale, 0, two ? first : 0, 1.0, coarse || confirm > 0));
   if (coarse) out.push_back(std::make_shared<LearnedSource>(m, scale, 0, full, cfg.learned.coarse_pass_factor));
+  if (confirm > 0) out.push_back(std::make_shared<LearnedSource>(m, scale, 0, 0, 1.0, false, confirm));
   return out;
 }
 

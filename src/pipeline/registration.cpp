@@ -553,7 +553,8 @@ RegistrationResult Pipeline::align_prepared(const PreparedInput& S, const Prepar
     }
     const auto& a = tried[k];
     const auto& b = tried[best];
-    const bool later_pass = !a.valid && !b.valid && sources_[k]->name() == sources_[best]->name();
+    const bool later_pass = !a.valid && !b.valid && sources_[k]->name() == sources_[best]->name() &&
+                            sources_[k]->replaces_invalid_earlier();
     if (a.valid != b.valid ? a.valid : (a.valid && a.overlap > b.overlap) || later_pass) best = k;
   }
   // No source produced matches (none ran to a pose, so all ran): the first source's failure.

@@ -64,3 +64,61 @@ TEST(Ensemble, ConfigKeyParsesAndOutOfRangeIsAnError) {
   EXPECT_THROW(parse_config("learned:\n  ensemble: -1\n"), ConfigError);
   EXPECT_THROW(parse_config("learned:\n  ensemble: 17\n"), ConfigError);
 }
+
+namespace {
+
+// The shipped indoor model by default (the tiny test model confirms no pose of the example pair).
+RegistrationResult run_pass(const Cloud& src, const Cloud& tgt, int confirm, const std::string& weights = "") {
+  RegistrationConfig c;
+  c.features = FeatureMode::Learned;
+  c.weights = weights;
+  c.num_threads = 1;
+  c.learned.ensemble_pass = confirm;
+  return Pipeline(c, make_learned_sources(c)).align(src, tgt);
+}
+
+Cloud mirrored(const Cloud& c) {
+  Cloud out = c;
+  for (auto& p : out) p.x() = -p.x();
+  return out;
+}
+
+}  // namespace
+
+TEST(EnsemblePass, DoesNotRunWhenTheFirstPassIsValid) {
+  const RegistrationResult plain = run_pass(example().src, example().tgt, 0);
+  const RegistrationResult with = run_pass(example().src, example().tgt, 2);
+  ASSERT_TRUE(plain.valid) << plain.message;
+  EXPECT_TRUE(with.valid);
+  EXPECT_TRUE(bit_equal(plain.T_target_source, with.T_target_source));
+  EXPECT_EQ(with.timings.get("model_ensemble"), 0.0);
+  EXPECT_TRUE(with.alternatives.empty());
+}
+
+TEST(EnsemblePass, RunsAfterAnInvalidPassAndNeverReplacesItWithAnotherInvalidOne) {
+  // A mirror image cannot be reached by a rigid motion: no pass should confirm a pose.
+  const Cloud tgt = mirrored(example().tgt);
+  const RegistrationResult plain = run_pass(example().src, tgt, 0, kTinyModel);
+  const RegistrationResult with = run_pass(example().src, tgt, 2, kTinyModel);
+  ASSERT_FALSE(plain.valid);
+  EXPECT_GT(with.timings.get("model_ensemble"), 0.0);
+  ASSERT_FALSE(with.valid);  // a confirmed pose of a mirror image would be a false valid
+  EXPECT_TRUE(bit_equal(plain.T_target_source, with.T_target_source));
+  EXPECT_EQ(with.reason, plain.reason);
+  ASSERT_EQ(with.alternatives.size(), 1u);
+  EXPECT_EQ(with.alternatives[0].message.rfind("pass with 2 re-posed copies", 0), 0u) << with.alternatives[0].message;
+}
+
+TEST(EnsemblePass, IsTheLastLearnedPassAndKeysAreRangeChecked) {
+  RegistrationConfig c;
+  c.weights = kTinyModel;
+  c.learned.ensemble_pass = 3;
+  const auto passes = make_learned_sources(c);
+  ASSERT_GE(passes.size(), 2u);
+  EXPECT_FALSE(passes.back()->replaces_invalid_earlier());
+  EXPECT_EQ(passes.back()->pass_note(), "pass with 3 re-posed copies");
+  EXPECT_TRUE(passes.front()->replaces_invalid_earlier());
+  EXPECT_EQ(parse_config("learned:\n  ensemble_pass: 4\n").learned.ensemble_pass, 4);
+  EXPECT_THROW(parse_config("learned:\n  ensemble_pass: 17\n"), ConfigError);
+  EXPECT_EQ(RegistrationConfig{}.learned.ensemble_pass, 0);
+}

@@ -49,6 +49,10 @@ struct LearnedConfig {
   /// fixed rotation and voxelized again, and every descriptor becomes the normalized mean over the copies (costs
   /// that many more network passes)
   int ensemble = 0;
+  /// a last pass of the network with this many re-posed copies (as `ensemble`; 0 = off, at most 16), run only
+  /// when the earlier passes give no valid pose; when it is not valid either, the earlier pass's result is kept,
+  /// so it can add confirmed poses but never replaces one
+  int ensemble_pass = 0;
 };
 
 /// @brief Compatibility-graph seeding (T_init) and the paper's geometric top-k.

@@ -57,6 +57,9 @@ class CorrespondenceSource {
   /// @brief Which pass of a source run in passes this is ("first pass on 1000 superpoints"; empty for a source
   ///        run once): it prefixes the message of an outcome listed among the alternatives.
   virtual std::string pass_note() const { return {}; }
+  /// @brief Whether this pass's invalid result replaces an earlier pass's invalid one of the same source (a fuller
+  ///        view of the clouds: yes; a pass that only tries to confirm a pose: no).
+  virtual bool replaces_invalid_earlier() const { return true; }
 };
 
 /// @brief A cloud prepared and described by every source of a pipeline (immutable, shareable).
