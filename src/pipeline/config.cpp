@@ -7,6 +7,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "igasa/core/errors.hpp"
@@ -231,9 +232,16 @@ RegistrationConfig parse_root(const YAML::Node& root, const RegistrationConfig& 
       throw ConfigError("config keys must be plain names" + (parent.empty() ? "" : " (in '" + parent + "')"));
     return k.Scalar();
   };
+  // yaml-cpp keeps every duplicate key of a mapping and the last one read would win silently: an edited copy of
+  // a preset with a key added above the old one would not do what it says.
+  std::set<std::string> seen;
+  auto once = [&seen](const std::string& path) {
+    if (!seen.insert(path).second) throw ConfigError("config key '" + path + "' appears more than once");
+  };
   const Section& top = *find_section("");
   for (const auto& kv : root) {
     const std::string key = key_of(kv.first, "");
+    once(key);
     if (const Field* f = find_field(top, key)) {
       read_key(*f, kv.second, c, key);
       continue;
@@ -244,6 +252,7 @@ RegistrationConfig parse_root(const YAML::Node& root, const RegistrationConfig& 
     if (!kv.second.IsMap()) throw ConfigError("config key '" + key + "' must be a mapping");
     for (const auto& sub : kv.second) {
       const std::string name = key_of(sub.first, key);
+      once(key + "." + name);
       const Field* f = find_field(*sec, name);
       if (!f) throw ConfigError("unknown config key '" + key + "." + name + "'");
       read_key(*f, sub.second, c, key + "." + name);

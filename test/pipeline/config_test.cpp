@@ -36,6 +36,19 @@ TEST(Config, UnknownKeyIsAnErrorNamingTheKey) {
   EXPECT_THROW(parse_config("nonsense:\n  a: 1\n"), ConfigError);
 }
 
+// yaml-cpp would let the last of two equal keys win without a word.
+TEST(Config, ARepeatedKeyIsAnErrorNamingIt) {
+  try {
+    parse_config("learned:\n  ensemble_pass: 8\n  ensemble_pass: 4\n");
+    FAIL() << "expected ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("learned.ensemble_pass"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parse_config("voxel_size: 0.05\nvoxel_size: 0.1\n"), ConfigError);
+  EXPECT_THROW(parse_config("igar:\n  iterations: 5\nigar:\n  sigma_factor: 1.0\n"), ConfigError);
+  EXPECT_NO_THROW(parse_config("igar:\n  iterations: 5\nicp:\n  enabled: true\n"));
+}
+
 TEST(Config, WrongTypesAndRangesAreErrors) {
   EXPECT_THROW(parse_config("voxel_size: abc\n"), ConfigError);
   EXPECT_THROW(parse_config("limits:\n  learned_max_superpoints: -1\n"), ConfigError);
