@@ -9,6 +9,7 @@
 
 #include "igasa/core/errors.hpp"
 #include "igasa/model/model.hpp"
+#include "igasa/nn/ops.hpp"
 #include "igasa/pipeline/search.hpp"
 #include "../core/parallel.hpp"
 #include "../core/format.hpp"
@@ -66,17 +67,6 @@ void accumulate_view(nn::Tensor& acc, const Cloud& base, const nn::Tensor& feat,
     float* a = acc.row(static_cast<std::int64_t>(i));
     const float* f = feat.row(j);
     for (int e = 0; e < dim; ++e) a[e] += f[e];
-  }
-}
-
-void normalize_rows(nn::Tensor& t) {
-  const int dim = static_cast<int>(t.size(1));
-  for (std::int64_t i = 0; i < t.size(0); ++i) {
-    float* a = t.row(i);
-    double n = 0;
-    for (int e = 0; e < dim; ++e) n += static_cast<double>(a[e]) * a[e];
-    const float inv = n > 0 ? static_cast<float>(1.0 / std::sqrt(n)) : 0.f;
-    for (int e = 0; e < dim; ++e) a[e] *= inv;
   }
 }
 
@@ -174,38 +164,12 @@ class LearnedSource : public CorrespondenceSource {
     // The forward pass checks its own workspace estimate against the pipeline's memory cap.
     opt.limits.max_workspace_bytes = static_cast<std::size_t>(
         std::min(cfg.limits.max_memory_mb, 1.0e12) * 1024.0 * 1024.0);
-    // The per-cloud state of both clouds (a described cloud may be shared by concurrent align() calls: lock it).
-    std::unique_lock<std::mutex> la(a.mu, std::defer_lock), lb(b.mu, std::defer_lock);
-    if (&a == &b) la.lock();
-    else std::lock(la, lb);
+    std::shared_ptr<const model::EncodedCloud> ea, eb;
+    const double encode_s = encoded(a, b, a.level0, b.level0, a.enc, b.enc, opt, ea, eb, &timings);
     auto t0 = std::chrono::steady_clock::now();
-    const LearnedDescriptors* both[2] = {&a, &b};
-    const bool cold[2] = {!a.enc, !b.enc && &a != &b};
-    Pyramid pyr[2];
-    detail::for_both(cold[0] && cold[1] && detail::two_thread_split(), [&](int i) {
-      if (cold[i]) pyr[i] = model_->preprocess_voxelized(both[i]->level0);
-    });
-    timings.add("learned_preprocess", since(t0));
-    t0 = std::chrono::steady_clock::now();
-    if (cold[0] && cold[1]) {
-      auto e = model_->encode_clouds(std::move(pyr[0]), std::move(pyr[1]), opt);
-      a.enc = std::move(e.first);
-      b.enc = std::move(e.second);
-    } else {
-      for (int i = 0; i < 2; ++i) {
-        if (!cold[i]) continue;
-        const LearnedDescriptors& other = *both[1 - i];
-        if (other.enc) model_->check_limits(pyr[i], model::encoded_pyramid(*other.enc), opt);
-        both[i]->enc = model_->encode_cloud(std::move(pyr[i]), opt);
-      }
-    }
-    timings.add("model_encode", since(t0));
-    const std::shared_ptr<const model::EncodedCloud> ea = a.enc, eb = b.enc;
-    if (la.owns_lock()) la.unlock();
-    if (lb.owns_lock()) lb.unlock();
     model::ForwardResult fr = model_->forward_encoded(*ea, *eb, opt);
     for (const auto& st : fr.timings.stages) timings.add("model_" + st.first, st.second);
-    timings.add("model", since(t0));
+    timings.add("model", encode_s + since(t0));
     const std::size_t views = std::min(a.views.size(), b.views.size());
     if (views > 0) {
       t0 = std::chrono::steady_clock::now();
@@ -391,6 +355,46 @@ class LearnedSource : public CorrespondenceSource {
   }
 
  private:
+  /// The encodings of level-0 clouds @p la / @p lb (the base clouds or one re-posed view) into @p ea / @p eb, built
+  /// where their cache slots @p ca / @p cb are empty (both side by side when both are) under the clouds' locks: a
+  /// described cloud may be shared by concurrent align() calls. Returns the encoding's seconds; with @p timings,
+  /// adds learned_preprocess and model_encode.
+  double encoded(const LearnedDescriptors& a, const LearnedDescriptors& b, const Cloud& la, const Cloud& lb,
+                 std::shared_ptr<const model::EncodedCloud>& ca, std::shared_ptr<const model::EncodedCloud>& cb,
+                 const model::ForwardOptions& opt, std::shared_ptr<const model::EncodedCloud>& ea,
+                 std::shared_ptr<const model::EncodedCloud>& eb, Timings* timings) const {
+    std::unique_lock<std::mutex> ua(a.mu, std::defer_lock), ub(b.mu, std::defer_lock);
+    if (&a == &b) ua.lock();
+    else std::lock(ua, ub);
+    auto t0 = std::chrono::steady_clock::now();
+    const Cloud* level0[2] = {&la, &lb};
+    std::shared_ptr<const model::EncodedCloud>* slot[2] = {&ca, &cb};
+    const bool cold[2] = {!ca, !cb && &a != &b};
+    Pyramid pyr[2];
+    detail::for_both(cold[0] && cold[1] && detail::two_thread_split(), [&](int i) {
+      if (cold[i]) pyr[i] = model_->preprocess_voxelized(*level0[i]);
+    });
+    if (timings) timings->add("learned_preprocess", since(t0));
+    t0 = std::chrono::steady_clock::now();
+    if (cold[0] && cold[1]) {
+      auto e = model_->encode_clouds(std::move(pyr[0]), std::move(pyr[1]), opt);
+      ca = std::move(e.first);
+      cb = std::move(e.second);
+    } else {
+      for (int i = 0; i < 2; ++i) {
+        if (!cold[i]) continue;
+        const auto& other = *slot[1 - i];
+        if (other) model_->check_limits(pyr[i], model::encoded_pyramid(*other), opt);
+        *slot[i] = model_->encode_cloud(std::move(pyr[i]), opt);
+      }
+    }
+    const double s = since(t0);
+    if (timings) timings->add("model_encode", s);
+    ea = ca;
+    eb = cb;
+    return s;
+  }
+
   /// learned.ensemble: the network on each re-posed view of both clouds; every base node's and level-1 point's
   /// descriptors become the normalized sum of its own and its nearest view points' (in the view's pose).
   void ensemble(const LearnedDescriptors& a, const LearnedDescriptors& b, std::size_t views, model::ForwardResult& fr,
@@ -400,35 +404,18 @@ class LearnedSource : public CorrespondenceSource {
     const float v1 = static_cast<float>(mc.voxel_size * 2.0);
     for (std::size_t k = 0; k < views; ++k) {
       const Eigen::Matrix3f R = ensemble_rotation(static_cast<int>(k) + 1);
-      std::shared_ptr<const model::EncodedCloud> e[2];
-      {
-        std::unique_lock<std::mutex> la(a.mu, std::defer_lock), lb(b.mu, std::defer_lock);
-        if (&a == &b) la.lock();
-        else std::lock(la, lb);
-        const LearnedDescriptors* both[2] = {&a, &b};
-        const bool cold[2] = {!a.view_enc[k], !b.view_enc[k] && &a != &b};
-        if (cold[0] && cold[1]) {
-          auto p = model_->encode_clouds(model_->preprocess_voxelized(a.views[k]),
-                                         model_->preprocess_voxelized(b.views[k]), opt);
-          a.view_enc[k] = std::move(p.first);
-          b.view_enc[k] = std::move(p.second);
-        } else {
-          for (int i = 0; i < 2; ++i)
-            if (cold[i]) both[i]->view_enc[k] = model_->encode_cloud(model_->preprocess_voxelized(both[i]->views[k]), opt);
-        }
-        e[0] = a.view_enc[k];
-        e[1] = b.view_enc[k];
-      }
-      const model::ForwardResult v = model_->forward_encoded(*e[0], *e[1], opt);
+      std::shared_ptr<const model::EncodedCloud> ea, eb;
+      encoded(a, b, a.views[k], b.views[k], a.view_enc[k], b.view_enc[k], opt, ea, eb, nullptr);
+      const model::ForwardResult v = model_->forward_encoded(*ea, *eb, opt);
       accumulate_view(fr.src.phi, fr.src.minor_points(), v.src.phi, v.src.minor_points(), R, a.centre, cell);
       accumulate_view(fr.tgt.phi, fr.tgt.minor_points(), v.tgt.phi, v.tgt.minor_points(), R, b.centre, cell);
       accumulate_view(fr.src.delta, fr.src.fine_points(), v.src.delta, v.src.fine_points(), R, a.centre, v1);
       accumulate_view(fr.tgt.delta, fr.tgt.fine_points(), v.tgt.delta, v.tgt.fine_points(), R, b.centre, v1);
     }
-    normalize_rows(fr.src.phi);
-    normalize_rows(fr.tgt.phi);
-    normalize_rows(fr.src.delta);
-    normalize_rows(fr.tgt.delta);
+    nn::l2_normalize(fr.src.phi);
+    nn::l2_normalize(fr.tgt.phi);
+    nn::l2_normalize(fr.src.delta);
+    nn::l2_normalize(fr.tgt.delta);
   }
 
   /// cloud multiplier before the network: the configured geometry's, coarsened
