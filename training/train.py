@@ -79,6 +79,9 @@ def parse_args(argv=None):
     g.add_argument("--jitter", type=float, default=0.0025, help="uniform per-point jitter (m)")
     g.add_argument("--crop-points", type=int, default=0,
                    help="bound the cost: crop level-0 clouds above this size around an overlapping point (0 = off)")
+    g.add_argument("--self-pair", type=float, default=0.0,
+                   help="probability that a pair is replaced by its src cloud against a re-posed, re-voxelized "
+                        "copy of itself (identity ground truth; teaches voxel-grid invariance; 0 = off)")
     g = ap.add_argument_group("model and loss")
     g.add_argument("--config", default="indoor", help="preset (indoor, paper, tiny) or a yaml/json file")
     g.add_argument("--loss", default=None, help="JSON object or file overriding igasa.losses.DEFAULT_LOSS")
@@ -235,6 +238,8 @@ def evaluate(model, samples, cfg, loss_cfg, device=None, modes=("lut", "folded")
 
 def main(argv=None):
     a = parse_args(argv)
+    if not 0.0 <= a.self_pair <= 1.0:
+        raise SystemExit(f"--self-pair must be a probability in [0, 1], got {a.self_pair}")
     torch.set_num_threads(a.threads)
     try:
         torch.set_num_interop_threads(1)
@@ -369,7 +374,12 @@ def main(argv=None):
             ref = pool.next()
             try:
                 s, t, T = ref.load(cfg["voxel_size"])
-                smp = D.make_sample(s, t, T, cfg, data_rng, aug, name=ref.name, crop_points=a.crop_points)
+                name = ref.name
+                # drawn only when enabled, so runs without it keep their data trajectory
+                if a.self_pair > 0 and data_rng.uniform() < a.self_pair:
+                    s, t, T = D.self_pair(s)
+                    name = ref.name + "#self"
+                smp = D.make_sample(s, t, T, cfg, data_rng, aug, name=name, crop_points=a.crop_points)
             except Exception as e:  # a broken pair must not kill a long run
                 failures[0] += 1
                 print(f"[train] skipping pair {ref.name}: {e}", flush=True)

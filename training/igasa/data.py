@@ -529,6 +529,13 @@ def crop_pair(p0s: np.ndarray, p0t: np.ndarray, T: np.ndarray, n: int, rng: np.r
     return out[0], out[1]
 
 
+def self_pair(cloud: np.ndarray):
+    """A pair of one cloud with itself (src, copy, identity ground truth). make_sample() re-poses the two copies
+    independently and voxelizes each on its own grid, so such a pair asks for descriptors that do not depend on
+    the pose of the voxel grid: what `learned.ensemble` buys at inference by averaging over re-voxelized copies."""
+    return cloud, np.array(cloud, dtype=np.float32, copy=True), np.eye(4)
+
+
 def make_sample(src_raw, tgt_raw, T, cfg, rng: np.random.Generator, aug=None, gt=None, name="",
                 crop_points: int = 0) -> Sample:
     gt = dict(DEFAULT_GT, **(gt or {}))

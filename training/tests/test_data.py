@@ -123,6 +123,30 @@ def test_overlap_labels_identical_clouds():
     assert len(a) > 0 and p.any(1).all() and (p <= valid).all()
 
 
+def test_self_pair_is_one_cloud_on_two_voxel_grids():
+    rng = np.random.default_rng(6)
+    cloud = rng.uniform(0, 3, size=(20000, 3)).astype(np.float32)
+    cloud[:, 2] *= 0.05
+    s, t, T = D.self_pair(cloud)
+    assert np.array_equal(T, np.eye(4)) and t is not s and np.array_equal(s, t)
+    cfg = C.load("tiny")
+    smp = D.make_sample(s, t, T, cfg, rng, aug={"rotation": "so3", "jitter": 0.0})
+    assert not np.allclose(smp.T[:3, :3], np.eye(3), atol=1e-3)    # the copies were posed apart
+    p0s, p0t = smp.src.points[0], smp.tgt.points[0]
+    mapped = D.transform(smp.T, p0s)
+    idx, d2 = pp.knn(mapped, p0t, 1)
+    v0 = cfg["voxel_size"]
+    # the grids differ (voxel centroids do not coincide) but every point has a partner within a voxel
+    assert np.median(np.sqrt(d2[:, 0])) > 1e-3 * v0 and np.sqrt(d2[:, 0]).max() < 1.5 * v0
+    # patches of the two grids split the surface differently, yet each is covered (the src-side half of O_ab sums
+    # to 1 over b) and most get a mutual coarse positive
+    assert smp.overlap.sum(1).min() >= 0.5 - 1e-5
+    pos, _, _ = Lo.coarse_labels(smp.overlap, 0.1, "mutual")
+    assert pos.any(1).mean() > 0.6
+    a, cand, p, valid = smp.fine_st
+    assert len(a) > 0.5 * len(smp.src.points[1]) and p.any(1).all()
+
+
 def test_meta_overlap_forms(tmp_path):
     # igasa_synth and the shared real pairs write a dict (src@2v); a plain number is accepted; anything else is None.
     assert D.meta_overlap({"overlap": {"src@2v": 0.25, "tgt@2v": 0.1}}) == 0.25

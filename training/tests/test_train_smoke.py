@@ -74,3 +74,15 @@ def test_exact_modes_and_device_option_train(tmp_path):
         total += int(big.sum())
     assert total > 1000, total
     assert agree / total > 0.9, agree / total   # same gradients up to the LUT error (random: about 0.5)
+
+
+def test_self_pair_option_trains_and_is_range_checked(tmp_path):
+    data, run_dir, w = str(tmp_path / "pairs"), str(tmp_path / "run"), str(tmp_path / "w.safetensors")
+    common = ["--config", "tiny", "--procedural", "2", "--procedural-dir", data, "--run-dir", run_dir,
+              "--val-pairs", "1", "--eval-every", "0", "--log-every", "1", "--crop-points", "2500",
+              "--save-weights-only", w, "--max-steps", "1"]
+    out = run(common + ["--self-pair", "1"])
+    assert "checkpoint (end) at step 1" in out
+    r = subprocess.run([sys.executable, TRAIN, *common, "--self-pair", "1.5"], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode != 0 and "--self-pair must be a probability" in r.stderr
