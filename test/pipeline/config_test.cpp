@@ -25,25 +25,31 @@ TEST(Config, DumpThenParseRoundTrips) {
   EXPECT_EQ(dump_config(d), dump_config(c));
 }
 
-TEST(Config, UnknownKeyIsAnErrorNamingTheKey) {
+namespace {
+
+// The ConfigError message of parsing @p yaml ("(no error)" when it parses).
+std::string config_error(const std::string& yaml) {
   try {
-    parse_config("igar:\n  itrations: 5\n");
-    FAIL() << "expected ConfigError";
+    parse_config(yaml);
   } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("igar.itrations"), std::string::npos) << e.what();
+    return e.what();
   }
+  return "(no error)";
+}
+
+}  // namespace
+
+TEST(Config, UnknownKeyIsAnErrorNamingTheKey) {
+  const std::string e = config_error("igar:\n  itrations: 5\n");
+  EXPECT_NE(e.find("igar.itrations"), std::string::npos) << e;
   EXPECT_THROW(parse_config("voxel: 0.05\n"), ConfigError);
   EXPECT_THROW(parse_config("nonsense:\n  a: 1\n"), ConfigError);
 }
 
 // yaml-cpp would let the last of two equal keys win without a word.
 TEST(Config, ARepeatedKeyIsAnErrorNamingIt) {
-  try {
-    parse_config("learned:\n  ensemble_pass: 8\n  ensemble_pass: 4\n");
-    FAIL() << "expected ConfigError";
-  } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("learned.ensemble_pass"), std::string::npos) << e.what();
-  }
+  const std::string e = config_error("learned:\n  ensemble_pass: 8\n  ensemble_pass: 4\n");
+  EXPECT_NE(e.find("learned.ensemble_pass"), std::string::npos) << e;
   EXPECT_THROW(parse_config("voxel_size: 0.05\nvoxel_size: 0.1\n"), ConfigError);
   EXPECT_THROW(parse_config("igar:\n  iterations: 5\nigar:\n  sigma_factor: 1.0\n"), ConfigError);
   EXPECT_NO_THROW(parse_config("igar:\n  iterations: 5\nicp:\n  enabled: true\n"));
