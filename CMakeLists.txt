@@ -141,6 +141,8 @@ install(DIRECTORY include/igasa DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(FILES ${PROJECT_BINARY_DIR}/include/igasa/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/igasa)
 install(DIRECTORY weights/ DESTINATION ${IGASA_WEIGHTS_INSTALL_DIR} FILES_MATCHING PATTERN "*.safetensors" PATTERN "README.md")
 install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/igasa/config FILES_MATCHING PATTERN "*.yaml")
+# The ROS manifest, where catkin, colcon and rospack look for an installed package's.
+install(FILES package.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/igasa)
 install(EXPORT igasaTargets NAMESPACE igasa:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/igasa)
 get_target_property(IGASA_CORE_TYPE igasa_core TYPE)
 set(IGASA_HAS_PCL ${IGASA_BUILD_PCL})

@@ -91,6 +91,12 @@ else()
   message(STATUS "training_smoke test: not registered (no training venv python; set IGASA_PYTHON)")
 endif()
 
+# The ROS manifest agrees with the build and the installer (no ROS needed).
+add_test(NAME package_manifest
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DVERSION=${PROJECT_VERSION}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/package/check_manifest.cmake)
+set_tests_properties(package_manifest PROPERTIES TIMEOUT 60 LABELS package)
+
 # The package test: a tiny consumer project built against the install tree with find_package(igasa).
 if(IGASA_BUILD_PCL)
   add_test(NAME package_consumer
