@@ -164,12 +164,11 @@ class LearnedSource : public CorrespondenceSource {
     // The forward pass checks its own workspace estimate against the pipeline's memory cap.
     opt.limits.max_workspace_bytes = static_cast<std::size_t>(
         std::min(cfg.limits.max_memory_mb, 1.0e12) * 1024.0 * 1024.0);
-    std::shared_ptr<const model::EncodedCloud> ea, eb;
-    const double encode_s = encoded(a, b, a.level0, b.level0, a.enc, b.enc, opt, ea, eb, &timings);
+    const Encoded e = encoded(base(a), base(b), opt, &timings);
     auto t0 = std::chrono::steady_clock::now();
-    model::ForwardResult fr = model_->forward_encoded(*ea, *eb, opt);
+    model::ForwardResult fr = model_->forward_encoded(*e.a, *e.b, opt);
     for (const auto& st : fr.timings.stages) timings.add("model_" + st.first, st.second);
-    timings.add("model", encode_s + since(t0));
+    timings.add("model", e.seconds + since(t0));
     const std::size_t views = std::min(a.views.size(), b.views.size());
     if (views > 0) {
       t0 = std::chrono::steady_clock::now();
@@ -355,21 +354,34 @@ class LearnedSource : public CorrespondenceSource {
   }
 
  private:
-  /// The encodings of level-0 clouds @p la / @p lb (the base clouds or one re-posed view) into @p ea / @p eb, built
-  /// where their cache slots @p ca / @p cb are empty (both side by side when both are) under the clouds' locks: a
-  /// described cloud may be shared by concurrent align() calls. Returns the encoding's seconds; with @p timings,
-  /// adds learned_preprocess and model_encode.
-  double encoded(const LearnedDescriptors& a, const LearnedDescriptors& b, const Cloud& la, const Cloud& lb,
-                 std::shared_ptr<const model::EncodedCloud>& ca, std::shared_ptr<const model::EncodedCloud>& cb,
-                 const model::ForwardOptions& opt, std::shared_ptr<const model::EncodedCloud>& ea,
-                 std::shared_ptr<const model::EncodedCloud>& eb, Timings* timings) const {
-    std::unique_lock<std::mutex> ua(a.mu, std::defer_lock), ub(b.mu, std::defer_lock);
-    if (&a == &b) ua.lock();
+  /// One side of a pair to encode: its described cloud (whose lock guards @p cache), the level-0 cloud to encode
+  /// (the base cloud or one re-posed view) and that cloud's cache slot.
+  struct Side {
+    const LearnedDescriptors& d;
+    const Cloud& level0;
+    std::shared_ptr<const model::EncodedCloud>& cache;
+  };
+  static Side base(const LearnedDescriptors& d) { return {d, d.level0, d.enc}; }
+  static Side view(const LearnedDescriptors& d, std::size_t k) { return {d, d.views[k], d.view_enc[k]}; }
+
+  /// Both sides' encodings and the seconds spent building them.
+  struct Encoded {
+    std::shared_ptr<const model::EncodedCloud> a, b;
+    double seconds = 0.0;
+  };
+
+  /// The encodings of @p a and @p b, built where their cache slots are empty (both side by side when both are)
+  /// under the clouds' locks: a described cloud may be shared by concurrent align() calls. With @p timings, adds
+  /// learned_preprocess and model_encode.
+  Encoded encoded(const Side& a, const Side& b, const model::ForwardOptions& opt, Timings* timings) const {
+    const bool same = &a.d == &b.d;
+    std::unique_lock<std::mutex> ua(a.d.mu, std::defer_lock), ub(b.d.mu, std::defer_lock);
+    if (same) ua.lock();
     else std::lock(ua, ub);
     auto t0 = std::chrono::steady_clock::now();
-    const Cloud* level0[2] = {&la, &lb};
-    std::shared_ptr<const model::EncodedCloud>* slot[2] = {&ca, &cb};
-    const bool cold[2] = {!ca, !cb && &a != &b};
+    const Cloud* level0[2] = {&a.level0, &b.level0};
+    std::shared_ptr<const model::EncodedCloud>* slot[2] = {&a.cache, &b.cache};
+    const bool cold[2] = {!a.cache, !b.cache && !same};
     Pyramid pyr[2];
     detail::for_both(cold[0] && cold[1] && detail::two_thread_split(), [&](int i) {
       if (cold[i]) pyr[i] = model_->preprocess_voxelized(*level0[i]);
@@ -378,8 +390,8 @@ class LearnedSource : public CorrespondenceSource {
     t0 = std::chrono::steady_clock::now();
     if (cold[0] && cold[1]) {
       auto e = model_->encode_clouds(std::move(pyr[0]), std::move(pyr[1]), opt);
-      ca = std::move(e.first);
-      cb = std::move(e.second);
+      a.cache = std::move(e.first);
+      b.cache = std::move(e.second);
     } else {
       for (int i = 0; i < 2; ++i) {
         if (!cold[i]) continue;
@@ -388,11 +400,9 @@ class LearnedSource : public CorrespondenceSource {
         *slot[i] = model_->encode_cloud(std::move(pyr[i]), opt);
       }
     }
-    const double s = since(t0);
-    if (timings) timings->add("model_encode", s);
-    ea = ca;
-    eb = cb;
-    return s;
+    Encoded out{a.cache, b.cache, since(t0)};
+    if (timings) timings->add("model_encode", out.seconds);
+    return out;
   }
 
   /// learned.ensemble: the network on each re-posed view of both clouds; every base node's and level-1 point's
@@ -404,9 +414,8 @@ class LearnedSource : public CorrespondenceSource {
     const float v1 = static_cast<float>(mc.voxel_size * 2.0);
     for (std::size_t k = 0; k < views; ++k) {
       const Eigen::Matrix3f R = ensemble_rotation(static_cast<int>(k) + 1);
-      std::shared_ptr<const model::EncodedCloud> ea, eb;
-      encoded(a, b, a.views[k], b.views[k], a.view_enc[k], b.view_enc[k], opt, ea, eb, nullptr);
-      const model::ForwardResult v = model_->forward_encoded(*ea, *eb, opt);
+      const Encoded e = encoded(view(a, k), view(b, k), opt, nullptr);
+      const model::ForwardResult v = model_->forward_encoded(*e.a, *e.b, opt);
       accumulate_view(fr.src.phi, fr.src.minor_points(), v.src.phi, v.src.minor_points(), R, a.centre, cell);
       accumulate_view(fr.tgt.phi, fr.tgt.minor_points(), v.tgt.phi, v.tgt.minor_points(), R, b.centre, cell);
       accumulate_view(fr.src.delta, fr.src.fine_points(), v.src.delta, v.src.fine_points(), R, a.centre, v1);
