@@ -379,12 +379,11 @@ class LearnedSource : public CorrespondenceSource {
     if (same) ua.lock();
     else std::lock(ua, ub);
     auto t0 = std::chrono::steady_clock::now();
-    const Cloud* level0[2] = {&a.level0, &b.level0};
-    std::shared_ptr<const model::EncodedCloud>* slot[2] = {&a.cache, &b.cache};
+    const Side* side[2] = {&a, &b};
     const bool cold[2] = {!a.cache, !b.cache && !same};
     Pyramid pyr[2];
     detail::for_both(cold[0] && cold[1] && detail::two_thread_split(), [&](int i) {
-      if (cold[i]) pyr[i] = model_->preprocess_voxelized(*level0[i]);
+      if (cold[i]) pyr[i] = model_->preprocess_voxelized(side[i]->level0);
     });
     if (timings) timings->add("learned_preprocess", since(t0));
     t0 = std::chrono::steady_clock::now();
@@ -395,9 +394,9 @@ class LearnedSource : public CorrespondenceSource {
     } else {
       for (int i = 0; i < 2; ++i) {
         if (!cold[i]) continue;
-        const auto& other = *slot[1 - i];
+        const auto& other = side[1 - i]->cache;
         if (other) model_->check_limits(pyr[i], model::encoded_pyramid(*other), opt);
-        *slot[i] = model_->encode_cloud(std::move(pyr[i]), opt);
+        side[i]->cache = model_->encode_cloud(std::move(pyr[i]), opt);
       }
     }
     Encoded out{a.cache, b.cache, since(t0)};
