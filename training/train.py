@@ -105,6 +105,10 @@ def parse_args(argv=None):
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--prefetch", action="store_true",
                    help="prepare the next pair in a background thread (uses a second core; off by default)")
+    g.add_argument("--workers", type=int, default=0,
+                   help="prepare pairs in N worker processes (for a GPU machine's cores). Each pair's augmentation "
+                        "is seeded by (seed, its draw index), so the samples do not depend on N, but they differ "
+                        "from the single-process trajectory of N = 0 (the default)")
     g = ap.add_argument_group("output")
     g.add_argument("--run-dir", default=None, help="default training/runs/<time>")
     g.add_argument("--resume", default="auto", help="auto (= <run-dir>/last.pt if present), a .pt path, or none")
@@ -240,6 +244,8 @@ def main(argv=None):
     a = parse_args(argv)
     if not 0.0 <= a.self_pair <= 1.0:
         raise SystemExit(f"--self-pair must be a probability in [0, 1], got {a.self_pair}")
+    if a.workers < 0 or (a.workers and a.prefetch):
+        raise SystemExit("--workers must be >= 0, and --prefetch (one thread) goes without it")
     torch.set_num_threads(a.threads)
     try:
         torch.set_num_interop_threads(1)
@@ -306,7 +312,7 @@ def main(argv=None):
     print(f"[train] device {device}" + (f" ({torch.cuda.get_device_name(device)})" if device.type == "cuda" else "")
           + f", gse {a.gse_mode}, rpe {a.rpe_mode}", flush=True)
     opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=a.lr, weight_decay=a.weight_decay)
-    step, total_wall = 0, 0.0
+    step, total_wall, data_index = 0, 0.0, 0
     rng = np.random.default_rng(a.seed)
     if ck:
         model.load_state_dict(ck["model"])
@@ -317,6 +323,7 @@ def main(argv=None):
         random.setstate(ck["rng"]["python"])
         torch.set_rng_state(ck["rng"]["torch"])
         pool.restore(ck["pool"])
+        data_index = int(ck.get("data_index", 0))
         print(f"[train] resumed {resume} at step {step}", flush=True)
     else:
         random.seed(a.seed)
@@ -343,7 +350,7 @@ def main(argv=None):
                      "wall_s": total_wall + (time.time() - t_start),
                      "rng": {"numpy": rng_state, "python": random.getstate(),
                              "torch": torch.get_rng_state()},
-                     "pool": pool_state, "args": vars(a)}, ck_path)
+                     "pool": pool_state, "data_index": data_index, "args": vars(a)}, ck_path)
         if a.save_weights_only:
             X.export_weights(a.save_weights_only, model.state_dict(), cfg, dataset=dataset, iterations=step,
                              fp16=True)
@@ -389,12 +396,29 @@ def main(argv=None):
             return ref, smp, pool.state(), data_rng.bit_generator.state, time.time() - t0
 
     executor = None
-    if a.prefetch:
+    stream = None
+    if a.workers:
+        from igasa.workers import SampleStream
+        stream = SampleStream(pool, a.workers, a.seed, cfg, aug, a.self_pair, a.crop_points, start_index=data_index)
+        print(f"[train] {a.workers} worker processes prepare the pairs", flush=True)
+    elif a.prefetch:
         from concurrent.futures import ThreadPoolExecutor
         executor = ThreadPoolExecutor(max_workers=1)
         pending = [executor.submit(produce)]
 
     def next_sample():
+        nonlocal data_index
+        if stream is not None:
+            waited = 0.0
+            while True:
+                ref, smp, err, st, data_index, w = stream.next()
+                waited += w
+                if smp is not None:
+                    return ref, smp, st, data_rng.bit_generator.state, waited
+                failures[0] += 1
+                print(f"[train] skipping pair {ref.name}: {err}", flush=True)
+                if failures[0] > 20:
+                    raise RuntimeError(f"more than 20 pairs failed to load, the last: {err}")
         if executor is None:
             return produce()
         res = pending[0].result()
@@ -457,6 +481,8 @@ def main(argv=None):
             last_ckpt = time.time()
     if executor is not None:
         executor.shutdown(wait=True, cancel_futures=True)
+    if stream is not None:
+        stream.close()
     reason = f"signal {stopper.signal}" if stopper.stop else "end"
     checkpoint(reason)
     csv_file.close()

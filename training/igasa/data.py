@@ -180,10 +180,35 @@ def read_ply(path: str) -> np.ndarray:
     raise ValueError(f"{path}: no vertex element")
 
 
+PACKED_QUANTUM = 0.001  # m: packed clouds keep coordinates to 1 mm, under a tenth of the fragments' noise
+
+
+def write_packed(path: str, points: np.ndarray, quantum: float = PACKED_QUANTUM) -> None:
+    """A cloud as a compact .npz (pack_pool.py): coordinates on a @p quantum grid (m) from their minimum,
+    successive differences in file order, one axis after another, zlib-compressed (about 4x smaller than float32
+    PCD for voxel-ordered fragments). read_points() reads it back to within quantum / 2 per coordinate."""
+    p = np.asarray(points, dtype=np.float64)[:, :3]
+    origin = p.min(0) if len(p) else np.zeros(3)
+    q = np.round((p - origin) / quantum).astype(np.int64)
+    if len(q) and q.max() >= 2**31:
+        raise ValueError(f"{path}: the cloud spans more than {quantum * 2**31:g} m at a {quantum:g} m quantum")
+    d = np.diff(q, axis=0, prepend=np.zeros((1, 3), np.int64)).astype(np.int32)
+    with open(path, "wb") as f:  # a file object: np.savez_compressed would append ".npz" to a bare name
+        np.savez_compressed(f, delta=np.ascontiguousarray(d.T), origin=origin, quantum=np.float64(quantum))
+
+
+def read_packed(path: str) -> np.ndarray:
+    with np.load(path) as z:
+        q = np.cumsum(z["delta"].T.astype(np.int64), axis=0)
+        return np.ascontiguousarray((q * float(z["quantum"]) + z["origin"]).astype(np.float32))
+
+
 def read_points(path: str) -> np.ndarray:
     ext = os.path.splitext(path)[1].lower()
     if ext == ".pcd":
         return read_pcd(path)
+    if ext == ".npz":
+        return read_packed(path)
     if ext == ".ply":
         return read_ply(path)
     if ext == ".npy":
@@ -282,13 +307,16 @@ def object_voxel_of(pair_dir: str) -> float:
 
 
 def list_pair_dirs(root: str) -> List[PairRef]:
-    """Every <root>/<pair>/ (also one level deeper, <root>/<set>/<pair>/) holding src.pcd, tgt.pcd, gt.txt."""
+    """Every <root>/<pair>/ (also one level deeper, <root>/<set>/<pair>/) holding src.pcd, tgt.pcd, gt.txt (or the
+    packed src.npz, tgt.npz of pack_pool.py)."""
     out = []
     for gt in sorted(glob.glob(os.path.join(root, "*", "gt.txt")) + glob.glob(os.path.join(root, "*", "*", "gt.txt"))):
         d = os.path.dirname(gt)
-        s, t = os.path.join(d, "src.pcd"), os.path.join(d, "tgt.pcd")
-        if os.path.isfile(s) and os.path.isfile(t):
-            out.append(PairRef(os.path.relpath(d, root), s, t, None, gt, object_voxel_of(d)))
+        for ext in (".pcd", ".npz"):
+            s, t = os.path.join(d, "src" + ext), os.path.join(d, "tgt" + ext)
+            if os.path.isfile(s) and os.path.isfile(t):
+                out.append(PairRef(os.path.relpath(d, root), s, t, None, gt, object_voxel_of(d)))
+                break
     return out
 
 
