@@ -4,7 +4,8 @@
 #   training/gpu_prepare.sh [POOL ...]     (default: the shipped indoor lineage's pools synth_train2, 3, 7, 9)
 # Writes training/data_cache/gpu_libs (the trainer's C API and the shared libraries it needs beyond the C and C++
 # runtimes) and training/data_cache/gpu_pack (pack_pool.py's compact pairs, sized to what is left), and prints
-# the device call's carry list. Both folders are git-ignored. LIMIT_MIB / MARGIN_MIB override 64 / 6.
+# the device call's carry list. Both folders are git-ignored. LIMIT_MIB / MARGIN_MIB override 64 / 6, PACK_VOXEL the
+# pack's voxel (0.025 m, half the model's; coarser fits more pairs, LOG.md session 33).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-/root/.cache/igasa/venv/bin/python}
@@ -12,6 +13,7 @@ LIMIT_MIB=${LIMIT_MIB:-64}
 MARGIN_MIB=${MARGIN_MIB:-6}  # file-system blocks and headers, should the limit count them
 LIBS=training/data_cache/gpu_libs
 PACK=training/data_cache/gpu_pack
+PACK_VOXEL=${PACK_VOXEL:-0.025}
 if [ $# -gt 0 ]; then POOLS=("$@"); else
   POOLS=(training/data_cache/synth_train2 training/data_cache/synth_train3 training/data_cache/synth_train7
          training/data_cache/synth_train9)
@@ -44,7 +46,7 @@ awk -v b="$budget" 'BEGIN {exit !(b >= 4)}' || { echo "[gpu_prepare] under 4 MiB
 
 # 3. The pack.
 rm -rf "$PACK"
-nice "$PY" training/pack_pool.py --out "$PACK" --budget-mib "$budget" --voxel 0.025 "${POOLS[@]}"
+nice "$PY" training/pack_pool.py --out "$PACK" --budget-mib "$budget" --voxel "$PACK_VOXEL" "${POOLS[@]}"
 pack=$(find "$PACK" -type f -print0 | sum_sizes)
 total=$((tracked + untracked + libs + pack))
 echo "[gpu_prepare] total $((total / 1048576)) MiB of $LIMIT_MIB"
