@@ -371,6 +371,13 @@ def main(argv=None):
               ", ".join(f"{k} {v:.3f}" for k, v in ev.items() if k.endswith("_ir")), flush=True)
     model.train()
     failures = [0]
+
+    def give_up(ref, err):
+        """Counts a pair that failed to load; True past 20, when the run should stop."""
+        failures[0] += 1
+        print(f"[train] skipping pair {ref.name}: {err}", flush=True)
+        return failures[0] > 20
+
     data_rng = np.random.default_rng()
     data_rng.bit_generator.state = rng.bit_generator.state
 
@@ -380,17 +387,9 @@ def main(argv=None):
             t0 = time.time()
             ref = pool.next()
             try:
-                s, t, T = ref.load(cfg["voxel_size"])
-                name = ref.name
-                # drawn only when enabled, so runs without it keep their data trajectory
-                if a.self_pair > 0 and data_rng.uniform() < a.self_pair:
-                    s, t, T = D.self_pair(s)
-                    name = ref.name + "#self"
-                smp = D.make_sample(s, t, T, cfg, data_rng, aug, name=name, crop_points=a.crop_points)
+                smp = D.prepare_pair(ref, cfg, data_rng, aug, a.self_pair, a.crop_points)
             except Exception as e:  # a broken pair must not kill a long run
-                failures[0] += 1
-                print(f"[train] skipping pair {ref.name}: {e}", flush=True)
-                if failures[0] > 20:
+                if give_up(ref, e):
                     raise
                 continue
             return ref, smp, pool.state(), data_rng.bit_generator.state, time.time() - t0
@@ -415,9 +414,7 @@ def main(argv=None):
                 waited += w
                 if smp is not None:
                     return ref, smp, st, data_rng.bit_generator.state, waited
-                failures[0] += 1
-                print(f"[train] skipping pair {ref.name}: {err}", flush=True)
-                if failures[0] > 20:
+                if give_up(ref, err):
                     raise RuntimeError(f"more than 20 pairs failed to load, the last: {err}")
         if executor is None:
             return produce()

@@ -582,6 +582,19 @@ def make_sample(src_raw, tgt_raw, T, cfg, rng: np.random.Generator, aug=None, gt
     return Sample(name, ps, pt, T, O, fst, fts, (len(src_raw), len(tgt_raw)))
 
 
+def prepare_pair(ref: PairRef, cfg, rng: np.random.Generator, aug=None, p_self: float = 0.0,
+                 crop_points: int = 0) -> Sample:
+    """The training sample of one drawn pair: loaded at the model's scale, with probability @p p_self replaced
+    by its src cloud against itself (the draw is made only when enabled, so runs without it keep their data
+    trajectory), augmented and prepared from @p rng."""
+    s, t, T = ref.load(cfg["voxel_size"])
+    name = ref.name
+    if p_self > 0 and rng.uniform() < p_self:
+        s, t, T = self_pair(s)
+        name = ref.name + "#self"
+    return make_sample(s, t, T, cfg, rng, aug, name=name, crop_points=crop_points)
+
+
 class PairPool:
     """Training pairs drawn from a directory pool (re-scanned every epoch so a running generator can add pairs).
     The order is a seeded permutation per epoch; (epoch, position) is the resumable state."""

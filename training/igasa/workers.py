@@ -12,7 +12,6 @@ import multiprocessing as mp
 import signal
 import time
 from collections import deque
-from typing import Optional
 
 import numpy as np
 
@@ -30,13 +29,7 @@ def sample_rng(seed: int, k: int) -> np.random.Generator:
 def prepare(ref, k, seed, cfg, aug, self_pair, crop_points):
     """(sample, None) or (None, error text) for pair @p ref drawn k-th; the body of one worker job."""
     try:
-        rng = sample_rng(seed, k)
-        s, t, T = ref.load(cfg["voxel_size"])
-        name = ref.name
-        if self_pair > 0 and rng.uniform() < self_pair:
-            s, t, T = D.self_pair(s)
-            name = ref.name + "#self"
-        return D.make_sample(s, t, T, cfg, rng, aug, name=name, crop_points=crop_points), None
+        return D.prepare_pair(ref, cfg, sample_rng(seed, k), aug, self_pair, crop_points), None
     except Exception as e:  # reported to the consumer, which skips the pair
         return None, f"{type(e).__name__}: {e}"
 
@@ -55,16 +48,15 @@ class SampleStream:
     exact point to resume from: the jobs still in flight are submitted again after a resume."""
 
     def __init__(self, pool, workers: int, seed: int, cfg, aug, self_pair: float, crop_points: int,
-                 start_index: int = 0, depth: Optional[int] = None):
+                 start_index: int = 0):
         self.pool = pool
         self.seed = seed
         self.args = (cfg, aug, self_pair, crop_points)
         self.k = int(start_index)
         # spawn: the parent may hold CUDA state, which fork would copy into the children
         self.ex = mp.get_context("spawn").Pool(processes=workers, initializer=_init_worker)
-        self.depth = depth or 2 * workers
         self.q = deque()
-        for _ in range(self.depth):
+        for _ in range(2 * workers):
             self._submit()
 
     def _submit(self):
