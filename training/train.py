@@ -282,7 +282,8 @@ def main(argv=None):
         raise SystemExit(f"no pairs found under {roots}")
     all_refs.sort(key=lambda r: r.name)
     val_refs = [] if a.val_data else all_refs[: min(a.val_pairs, max(0, len(all_refs) - 1))]
-    pool = D.PairPool(roots, a.data_kind, exclude=[r.name for r in val_refs], seed=a.seed)
+    pool = D.PairPool(roots, a.data_kind, exclude=[r.name for r in val_refs], seed=a.seed,
+                      on_growth=lambda n, e: print(f"[train] pool: {n} pairs from epoch {e}", flush=True))
     val = make_val(a, cfg, val_refs)
     aug = {"rotation": a.rotation, "small_deg": a.small_deg,
            "scale": list(a.scale) if a.scale[0] != a.scale[1] else None, "jitter": a.jitter}

@@ -88,10 +88,47 @@ int measure(const std::string& dir, double voxel) {
 
 }  // namespace
 
+/// --write-furniture: a trimmed library of --kind's classes within @p mib, with its attribution list.
+int write_furniture(const std::string& furniture, const std::string& dir, const std::string& kind, double mib,
+                    std::uint64_t seed) {
+  std::string err;
+  const auto lib = FurnitureLibrary::load(furniture == "auto" ? FurnitureLibrary::default_dir() : furniture, &err);
+  if (!lib) {
+    std::cerr << "igasa_synth: --write-furniture needs a furniture library: " << err << "\n";
+    return 2;
+  }
+  std::vector<FurnitureClass> classes;
+  for (int c = static_cast<int>(FurnitureClass::Bed); c <= static_cast<int>(FurnitureClass::StreetFurniture); ++c)
+    if (is_outdoor_class(static_cast<FurnitureClass>(c)) == (kind == "outdoor"))
+      classes.push_back(static_cast<FurnitureClass>(c));
+  const auto budget = static_cast<std::uint64_t>(mib * 1048576.0);
+  const std::vector<int> items = choose_subset(*lib, classes, budget, seed);
+  if (items.empty()) {
+    std::cerr << "igasa_synth: no model of the " << kind << " classes fits in " << mib << " MiB\n";
+    return 1;
+  }
+  if (!lib->write_subset(items, dir, &err)) {
+    std::cerr << "igasa_synth: " << err << "\n";
+    return 1;
+  }
+  std::ofstream f(std::filesystem::path(dir) / "ATTRIBUTION.md", std::ios::trunc);
+  f << attribution_markdown(*lib, items);
+  std::uintmax_t bytes = 0;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+    if (e.path().extension() == ".sh3f") bytes += e.file_size(ec);
+  std::size_t usable = 0;
+  for (const auto& it : lib->items()) usable += it.cls != FurnitureClass::Excluded && is_outdoor_class(it.cls) == (kind == "outdoor");
+  std::fprintf(stderr, "igasa_synth: %zu of %zu %s models, %.1f MiB in %s\n", items.size(), usable, kind.c_str(),
+               static_cast<double>(bytes) / 1048576.0, dir.c_str());
+  return f ? 0 : 1;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"igasa_synth: synthetic registration pairs with exact ground truth "
                "(<out>/<pair_id>/{src.pcd, tgt.pcd, gt.txt, meta.json})"};
-  std::string kind = "indoor", out, rotation, furniture = "auto", attribution, measure_dir;
+  std::string kind = "indoor", out, rotation, furniture = "auto", attribution, measure_dir, subset_dir;
+  double subset_mib = 12.0;
   int pairs = 0, first = 0, frames = -1, beams = 0, threads = 0, width = 0;
   double sweep_scale = 1.0, density = 1.0, wall_detail = 0.0, extent_min = 0.08, extent_max = 0.4;
   std::uint64_t seed = 0;
@@ -154,6 +191,11 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--attribution", attribution, "write a Markdown list of every furniture model used");
   app.add_option("--measure", measure_dir, "only print realism statistics of the pairs under this folder");
+  app.add_option("--write-furniture", subset_dir,
+                 "only write a trimmed copy of the --furniture library into this folder: --kind's classes, chosen "
+                 "by --seed within --furniture-mib (to carry the generator to another machine)");
+  app.add_option("--furniture-mib", subset_mib, "size limit of --write-furniture's archives (MiB; default 12)")
+      ->check(CLI::PositiveNumber);
   app.add_flag("--quiet", quiet, "no per-pair progress lines");
   try {
     app.parse(argc, argv);
@@ -165,6 +207,7 @@ int main(int argc, char** argv) {
   if (threads > 0) omp_set_num_threads(threads);
 #endif
   if (!measure_dir.empty()) return measure(measure_dir, voxel > 0 ? voxel : 0.025);
+  if (!subset_dir.empty()) return write_furniture(furniture, subset_dir, kind, subset_mib, seed);
   if (pairs < 1 || out.empty()) {
     std::cerr << "igasa_synth: --pairs N (>= 1) and --out DIR are required\n" << app.help();
     return 2;

@@ -1,5 +1,7 @@
 #include "igasa/synth/furniture.hpp"
 
+#include "igasa/synth/rng.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -402,6 +404,8 @@ struct FurnitureLibrary::Impl {
     zip_t* z = nullptr;
 #endif
     std::mutex m;  // libzip handles are not thread-safe
+    // entry name -> (index, compressed bytes), filled once at load (read-only afterwards)
+    std::unordered_map<std::string, std::pair<std::uint64_t, std::uint64_t>> entries;
   };
   std::vector<std::unique_ptr<Archive>> archives;
   struct Entry {
@@ -500,9 +504,18 @@ std::shared_ptr<FurnitureLibrary> FurnitureLibrary::load(const std::string& dir,
       lib->impl_->archives.pop_back();  // archives and catalogues_ stay index-aligned
       continue;
     }
+    auto& entries = lib->impl_->archives[ai]->entries;
+    const zip_int64_t n = zip_get_num_entries(z, 0);
+    for (zip_int64_t e = 0; e < n; ++e) {
+      zip_stat_t st;
+      zip_stat_init(&st);
+      if (zip_stat_index(z, static_cast<zip_uint64_t>(e), 0, &st) != 0 || !(st.valid & ZIP_STAT_NAME)) continue;
+      entries[st.name] = {static_cast<std::uint64_t>(e), (st.valid & ZIP_STAT_COMP_SIZE) ? st.comp_size : 0};
+    }
     CatalogueInfo info;
     auto items = parse_catalogue(props, f, &info);
     for (auto& it : items) {
+      if (!entries.count(it.model_path)) continue;  // a trimmed archive (write_subset) lacks the others' models
       it.archive = ai;
       lib->items_.push_back(std::move(it));
     }
@@ -580,6 +593,148 @@ std::shared_ptr<const FurnitureModel> FurnitureLibrary::model(int index) const {
   impl_->cache.emplace(index, e);
   impl_->evict(index);
   return model;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Trimmed libraries (a subset that fits a transfer limit)
+
+namespace {
+constexpr const char* kProperties = "PluginFurnitureCatalog.properties";
+
+bool ends_with_mtl(const std::string& name) {
+  if (name.size() < 4) return false;
+  std::string ext = name.substr(name.size() - 4);
+  for (auto& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return ext == ".mtl";
+}
+
+std::string parent_of(const std::string& entry) {
+  const std::size_t slash = entry.rfind('/');
+  return slash == std::string::npos ? std::string() : entry.substr(0, slash);
+}
+}  // namespace
+
+bool is_outdoor_class(FurnitureClass c) {
+  return c == FurnitureClass::Tree || c == FurnitureClass::Bush || c == FurnitureClass::Car ||
+         c == FurnitureClass::StreetFurniture;
+}
+
+std::uint64_t FurnitureLibrary::catalogue_bytes(std::size_t archive) const {
+  if (archive >= impl_->archives.size()) return 0;
+  const auto& e = impl_->archives[archive]->entries;
+  const auto it = e.find(kProperties);
+  return it == e.end() ? 0 : it->second.second;
+}
+
+std::uint64_t FurnitureLibrary::stored_bytes(int index) const {
+  if (index < 0 || static_cast<std::size_t>(index) >= items_.size()) return 0;
+  const FurnitureItem& item = items_[static_cast<std::size_t>(index)];
+  const auto& e = impl_->archives[item.archive]->entries;
+  const auto obj = e.find(item.model_path);
+  if (obj == e.end()) return 0;
+  std::uint64_t bytes = obj->second.second;
+  // The .mtl files beside the OBJ (materials decide glass and mirrors); the archives keep one model per folder.
+  const std::string dir = parent_of(item.model_path);
+  for (const auto& [name, v] : e)
+    if (ends_with_mtl(name) && parent_of(name) == dir) bytes += v.second;
+  return bytes;
+}
+
+bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::string& dir, std::string* error) const {
+  auto fail = [&](const std::string& why) {
+    if (error) *error = why;
+    return false;
+  };
+#ifdef IGASA_SYNTH_HAVE_LIBZIP
+  std::map<std::size_t, std::set<std::string>> wanted;  // archive -> entry names, sorted for a stable layout
+  for (int i : items) {
+    if (i < 0 || static_cast<std::size_t>(i) >= items_.size()) return fail("write_subset: no entry " + std::to_string(i));
+    const FurnitureItem& it = items_[static_cast<std::size_t>(i)];
+    auto& names = wanted[it.archive];
+    names.insert(it.model_path);
+    const std::string d = parent_of(it.model_path);
+    for (const auto& [name, v] : impl_->archives[it.archive]->entries)
+      if (ends_with_mtl(name) && parent_of(name) == d) names.insert(name);
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) return fail("cannot create " + dir + ": " + ec.message());
+  for (const auto& [ai, names] : wanted) {
+    Impl::Archive& src = *impl_->archives[ai];
+    const std::string out = (std::filesystem::path(dir) / std::filesystem::path(src.path).filename()).string();
+    int zerr = 0;
+    zip_t* dst = zip_open(out.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &zerr);
+    if (!dst) return fail("cannot write " + out);
+    std::lock_guard<std::mutex> lock(src.m);  // zip_close reads from the source archive
+    std::vector<std::string> all(names.begin(), names.end());
+    all.insert(all.begin(), kProperties);
+    for (const auto& name : all) {
+      const auto e = src.entries.find(name);
+      if (e == src.entries.end()) {
+        zip_discard(dst);
+        return fail(src.path + " has no entry " + name);
+      }
+      // start 0, length -1: the compressed data is copied as it is
+      zip_source_t* s = zip_source_zip(dst, src.z, e->second.first, 0, 0, -1);
+      if (!s || zip_file_add(dst, name.c_str(), s, ZIP_FL_ENC_UTF_8) < 0) {
+        if (s) zip_source_free(s);
+        const std::string why = zip_strerror(dst);
+        zip_discard(dst);
+        return fail("cannot copy " + name + " into " + out + ": " + why);
+      }
+    }
+    if (zip_close(dst) != 0) {
+      const std::string why = zip_strerror(dst);
+      zip_discard(dst);
+      return fail("cannot write " + out + ": " + why);
+    }
+  }
+  return true;
+#else
+  (void)items;
+  (void)dir;
+  return fail("igasa_synth was built without libzip; furniture archives cannot be written");
+#endif
+}
+
+std::vector<int> choose_subset(const FurnitureLibrary& lib, const std::vector<FurnitureClass>& classes,
+                               std::uint64_t budget_bytes, std::uint64_t seed) {
+  const std::set<FurnitureClass> want(classes.begin(), classes.end());
+  const std::uint64_t cap = budget_bytes / 50;
+  std::vector<std::pair<std::uint64_t, int>> order;  // (hashed key, index): a seeded order, the same everywhere
+  for (std::size_t i = 0; i < lib.items().size(); ++i) {
+    const FurnitureItem& it = lib.items()[i];
+    const std::uint64_t b = lib.stored_bytes(static_cast<int>(i));
+    if (!want.count(it.cls) || b == 0 || b > cap) continue;
+    order.emplace_back(splitmix64(seed ^ (0x9E3779B97F4A7C15ull * (i + 1))), static_cast<int>(i));
+  }
+  std::sort(order.begin(), order.end());
+  std::vector<int> chosen;
+  std::set<std::size_t> archives;
+  std::uint64_t used = 0;
+  auto take = [&](int i) {
+    const FurnitureItem& it = lib.items()[static_cast<std::size_t>(i)];
+    const std::uint64_t more =
+        lib.stored_bytes(i) + (archives.count(it.archive) ? 0 : lib.catalogue_bytes(it.archive));
+    if (used + more > budget_bytes) return false;
+    used += more;
+    archives.insert(it.archive);
+    chosen.push_back(i);
+    return true;
+  };
+  std::map<FurnitureClass, int> per_class;
+  std::vector<bool> taken(order.size(), false);
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    int& n = per_class[lib.items()[static_cast<std::size_t>(order[k].second)].cls];
+    if (n < 2 && take(order[k].second)) {
+      ++n;
+      taken[k] = true;
+    }
+  }
+  for (std::size_t k = 0; k < order.size(); ++k)
+    if (!taken[k]) take(order[k].second);
+  std::sort(chosen.begin(), chosen.end());
+  return chosen;
 }
 
 }  // namespace igasa::synth

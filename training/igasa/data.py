@@ -599,8 +599,10 @@ class PairPool:
     """Training pairs drawn from a directory pool (re-scanned every epoch so a running generator can add pairs).
     The order is a seeded permutation per epoch; (epoch, position) is the resumable state."""
 
-    def __init__(self, roots: Sequence[str], kind: str = "auto", exclude: Sequence[str] = (), seed: int = 0):
+    def __init__(self, roots: Sequence[str], kind: str = "auto", exclude: Sequence[str] = (), seed: int = 0,
+                 on_growth=None):
         self.roots = list(roots)
+        self.on_growth = on_growth  # called with (pairs, epoch) when a re-scan finds more pairs than the last
         self.kind = kind
         self.exclude = set(exclude)
         self.seed = seed
@@ -619,6 +621,8 @@ class PairPool:
         refs = self._scan()
         if not refs:
             raise RuntimeError(f"no training pairs under {self.roots}")
+        if self._order and len(refs) > len(self._order) and self.on_growth:
+            self.on_growth(len(refs), self.epoch)
         perm = np.random.default_rng((self.seed, self.epoch)).permutation(len(refs))
         self._order = [refs[i] for i in perm]
 
