@@ -281,7 +281,8 @@ def main(argv=None):
     if not all_refs:
         raise SystemExit(f"no pairs found under {roots}")
     all_refs.sort(key=lambda r: r.name)
-    val_refs = [] if a.val_data else all_refs[: min(a.val_pairs, max(0, len(all_refs) - 1))]
+    distinct = list({r.name: r for r in all_refs}.values())  # a root given twice weighs its pairs, not the held-out set
+    val_refs = [] if a.val_data else distinct[: min(a.val_pairs, max(0, len(distinct) - 1))]
     pool = D.PairPool(roots, a.data_kind, exclude=[r.name for r in val_refs], seed=a.seed,
                       on_growth=lambda n, e: print(f"[train] pool: {n} pairs from epoch {e}", flush=True))
     val = make_val(a, cfg, val_refs)

@@ -65,7 +65,7 @@ def test_session_generates_pairs_while_it_trains(tmp_path):
     run = str(tmp_path / "run")
     env = dict(os.environ, OUT=out, PY=sys.executable, DEVICE="cpu", WORKERS="1", GEN_JOBS="1", GPU_MINUTES="0.75",
                INIT=init, CONFIG="tiny", PACK=pack, LIBS=libs, SYNTH_DIR=gen, RUN=run,
-               GEN_ARGS="--width 80 --frames 2")  # small depth images: pairs in well under a second
+               GEN_ARGS="--width 80 --frames 2", PACK_REPEAT="2")  # small depth images: pairs in well under a second
     r = subprocess.run([os.path.join(REPO, "training", "gpu_session.sh")], env=env, capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -77,6 +77,6 @@ def test_session_generates_pairs_while_it_trains(tmp_path):
     assert len(written) == made
     assert all(os.path.isfile(os.path.join(os.path.dirname(g), "src.pcd")) for g in written)
     grown = [int(n) for n in re.findall(r"\[train\] pool: (\d+) pairs", log)]
-    assert grown and max(grown) > 2, log   # 6 packed pairs less 4 held out, then the new ones
+    assert grown and max(grown) > 4, log   # 6 packed pairs less 4 held out, listed twice, then the new ones
     left = subprocess.run(["pgrep", "-f", run + ".synth/igasa_synth"], capture_output=True, text=True)
     assert left.stdout.strip() == ""
