@@ -36,9 +36,12 @@ rm -rf "$LIBS"
 mkdir -p "$LIBS"
 cp build-train/libigasa_capi.so "$LIBS/"
 # The device image is newer than Debian 12, so its C and C++ runtimes serve; the rest travels.
-for l in $(ldd "$LIBS/libigasa_capi.so" | awk '/=>/ {print $3}'); do
-  case "$(basename "$l")" in libc.so*|libm.so*|libstdc++.so*|libgcc_s.so*|ld-linux*) ;; *) cp -L "$l" "$LIBS/" ;; esac
-done
+copy_deps() {  # BINARY DEST: the shared libraries BINARY links beyond those runtimes
+  for l in $(ldd "$1" | awk '/=>/ {print $3}'); do
+    case "$(basename "$l")" in libc.so*|libm.so*|libstdc++.so*|libgcc_s.so*|ld-linux*) ;; *) cp -L "$l" "$2/" ;; esac
+  done
+}
+copy_deps "$LIBS/libigasa_capi.so" "$LIBS"
 
 # 2. The generator: igasa_synth and what it links beyond the C and C++ runtimes (compressed: libcrypto is 4.6 MB),
 #    and furniture of the indoor classes within FURNITURE_MIB.
@@ -47,9 +50,7 @@ if [ "$GEN" = 1 ]; then
   [ -x "$SYNTH" ] || { echo "[gpu_prepare] no $SYNTH (ninja -C build igasa_synth_app), or GEN=0" >&2; exit 2; }
   stage=$(mktemp -d)
   cp "$SYNTH" "$stage/igasa_synth"
-  for l in $(ldd "$SYNTH" | awk '/=>/ {print $3}'); do
-    case "$(basename "$l")" in libc.so*|libm.so*|libstdc++.so*|libgcc_s.so*|ld-linux*) ;; *) cp -L "$l" "$stage/" ;; esac
-  done
+  copy_deps "$SYNTH" "$stage"
   mkdir -p "$GEN_DIR"
   tar -C "$stage" -cJf "$GEN_DIR/bin.tar.xz" .
   rm -rf "$stage"

@@ -97,10 +97,7 @@ int write_furniture(const std::string& furniture, const std::string& dir, const 
     std::cerr << "igasa_synth: --write-furniture needs a furniture library: " << err << "\n";
     return 2;
   }
-  std::vector<FurnitureClass> classes;
-  for (int c = static_cast<int>(FurnitureClass::Bed); c <= static_cast<int>(FurnitureClass::StreetFurniture); ++c)
-    if (is_outdoor_class(static_cast<FurnitureClass>(c)) == (kind == "outdoor"))
-      classes.push_back(static_cast<FurnitureClass>(c));
+  const std::vector<FurnitureClass> classes = placed_classes(kind == "outdoor");
   const auto budget = static_cast<std::uint64_t>(mib * 1048576.0);
   const std::vector<int> items = choose_subset(*lib, classes, budget, seed);
   if (items.empty()) {
@@ -118,7 +115,7 @@ int write_furniture(const std::string& furniture, const std::string& dir, const 
   for (const auto& e : std::filesystem::directory_iterator(dir, ec))
     if (e.path().extension() == ".sh3f") bytes += e.file_size(ec);
   std::size_t usable = 0;
-  for (const auto& it : lib->items()) usable += it.cls != FurnitureClass::Excluded && is_outdoor_class(it.cls) == (kind == "outdoor");
+  for (FurnitureClass c : classes) usable += lib->of_class(c).size();
   std::fprintf(stderr, "igasa_synth: %zu of %zu %s models, %.1f MiB in %s\n", items.size(), usable, kind.c_str(),
                static_cast<double>(bytes) / 1048576.0, dir.c_str());
   return f ? 0 : 1;

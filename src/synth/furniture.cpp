@@ -612,11 +612,31 @@ std::string parent_of(const std::string& entry) {
   const std::size_t slash = entry.rfind('/');
   return slash == std::string::npos ? std::string() : entry.substr(0, slash);
 }
+
+/// The entries a model needs in its archive: its OBJ, then the .mtl files beside it (materials decide glass and
+/// mirrors; the archives keep one model per folder). Empty when the OBJ is absent.
+template <typename Entries>
+std::vector<std::string> model_entries(const Entries& entries, const std::string& model_path) {
+  std::vector<std::string> out;
+  if (!entries.count(model_path)) return out;
+  out.push_back(model_path);
+  const std::string dir = parent_of(model_path);
+  for (const auto& kv : entries)
+    if (ends_with_mtl(kv.first) && parent_of(kv.first) == dir) out.push_back(kv.first);
+  return out;
+}
 }  // namespace
 
 bool is_outdoor_class(FurnitureClass c) {
   return c == FurnitureClass::Tree || c == FurnitureClass::Bush || c == FurnitureClass::Car ||
          c == FurnitureClass::StreetFurniture;
+}
+
+std::vector<FurnitureClass> placed_classes(bool outdoor) {
+  std::vector<FurnitureClass> out;
+  for (int c = static_cast<int>(FurnitureClass::Bed); c <= static_cast<int>(FurnitureClass::StreetFurniture); ++c)
+    if (is_outdoor_class(static_cast<FurnitureClass>(c)) == outdoor) out.push_back(static_cast<FurnitureClass>(c));
+  return out;
 }
 
 std::uint64_t FurnitureLibrary::catalogue_bytes(std::size_t archive) const {
@@ -630,13 +650,8 @@ std::uint64_t FurnitureLibrary::stored_bytes(int index) const {
   if (index < 0 || static_cast<std::size_t>(index) >= items_.size()) return 0;
   const FurnitureItem& item = items_[static_cast<std::size_t>(index)];
   const auto& e = impl_->archives[item.archive]->entries;
-  const auto obj = e.find(item.model_path);
-  if (obj == e.end()) return 0;
-  std::uint64_t bytes = obj->second.second;
-  // The .mtl files beside the OBJ (materials decide glass and mirrors); the archives keep one model per folder.
-  const std::string dir = parent_of(item.model_path);
-  for (const auto& [name, v] : e)
-    if (ends_with_mtl(name) && parent_of(name) == dir) bytes += v.second;
+  std::uint64_t bytes = 0;
+  for (const auto& name : model_entries(e, item.model_path)) bytes += e.at(name).second;
   return bytes;
 }
 
@@ -650,11 +665,8 @@ bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::st
   for (int i : items) {
     if (i < 0 || static_cast<std::size_t>(i) >= items_.size()) return fail("write_subset: no entry " + std::to_string(i));
     const FurnitureItem& it = items_[static_cast<std::size_t>(i)];
-    auto& names = wanted[it.archive];
-    names.insert(it.model_path);
-    const std::string d = parent_of(it.model_path);
-    for (const auto& [name, v] : impl_->archives[it.archive]->entries)
-      if (ends_with_mtl(name) && parent_of(name) == d) names.insert(name);
+    for (auto& name : model_entries(impl_->archives[it.archive]->entries, it.model_path))
+      wanted[it.archive].insert(std::move(name));
   }
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
@@ -701,38 +713,42 @@ std::vector<int> choose_subset(const FurnitureLibrary& lib, const std::vector<Fu
                                std::uint64_t budget_bytes, std::uint64_t seed) {
   const std::set<FurnitureClass> want(classes.begin(), classes.end());
   const std::uint64_t cap = budget_bytes / 50;
-  std::vector<std::pair<std::uint64_t, int>> order;  // (hashed key, index): a seeded order, the same everywhere
+  struct Candidate {
+    std::uint64_t key;    // hashed (seed, index): a seeded order, the same everywhere
+    int index;
+    std::uint64_t bytes;  // stored_bytes
+    bool operator<(const Candidate& o) const { return key != o.key ? key < o.key : index < o.index; }
+  };
+  std::vector<Candidate> order;
   for (std::size_t i = 0; i < lib.items().size(); ++i) {
-    const FurnitureItem& it = lib.items()[i];
     const std::uint64_t b = lib.stored_bytes(static_cast<int>(i));
-    if (!want.count(it.cls) || b == 0 || b > cap) continue;
-    order.emplace_back(splitmix64(seed ^ (0x9E3779B97F4A7C15ull * (i + 1))), static_cast<int>(i));
+    if (!want.count(lib.items()[i].cls) || b == 0 || b > cap) continue;
+    order.push_back({splitmix64(seed ^ (0x9E3779B97F4A7C15ull * (i + 1))), static_cast<int>(i), b});
   }
   std::sort(order.begin(), order.end());
   std::vector<int> chosen;
   std::set<std::size_t> archives;
   std::uint64_t used = 0;
-  auto take = [&](int i) {
-    const FurnitureItem& it = lib.items()[static_cast<std::size_t>(i)];
-    const std::uint64_t more =
-        lib.stored_bytes(i) + (archives.count(it.archive) ? 0 : lib.catalogue_bytes(it.archive));
+  auto take = [&](const Candidate& c) {
+    const std::size_t archive = lib.items()[static_cast<std::size_t>(c.index)].archive;
+    const std::uint64_t more = c.bytes + (archives.count(archive) ? 0 : lib.catalogue_bytes(archive));
     if (used + more > budget_bytes) return false;
     used += more;
-    archives.insert(it.archive);
-    chosen.push_back(i);
+    archives.insert(archive);
+    chosen.push_back(c.index);
     return true;
   };
   std::map<FurnitureClass, int> per_class;
   std::vector<bool> taken(order.size(), false);
   for (std::size_t k = 0; k < order.size(); ++k) {
-    int& n = per_class[lib.items()[static_cast<std::size_t>(order[k].second)].cls];
-    if (n < 2 && take(order[k].second)) {
+    int& n = per_class[lib.items()[static_cast<std::size_t>(order[k].index)].cls];
+    if (n < 2 && take(order[k])) {
       ++n;
       taken[k] = true;
     }
   }
   for (std::size_t k = 0; k < order.size(); ++k)
-    if (!taken[k]) take(order[k].second);
+    if (!taken[k]) take(order[k]);
   std::sort(chosen.begin(), chosen.end());
   return chosen;
 }

@@ -571,9 +571,8 @@ TEST(Furniture, TrimmedLibraryHoldsExactlyTheChosenModels) {
   // as trimmed archives, loads as exactly those entries, with the same classes and the same meshes.
   auto lib = furniture_or_skip();
   if (!lib) GTEST_SKIP() << "no furniture library (package sweethome3d-furniture or libzip missing)";
-  std::vector<FurnitureClass> indoor;
-  for (int c = static_cast<int>(FurnitureClass::Bed); c <= static_cast<int>(FurnitureClass::StreetFurniture); ++c)
-    if (!is_outdoor_class(static_cast<FurnitureClass>(c))) indoor.push_back(static_cast<FurnitureClass>(c));
+  const std::vector<FurnitureClass> indoor = placed_classes(false);
+  ASSERT_FALSE(indoor.empty());
   const std::uint64_t budget = 3u << 20;
   const std::vector<int> chosen = choose_subset(*lib, indoor, budget, 11);
   ASSERT_GE(chosen.size(), 30u);

@@ -62,6 +62,8 @@ enum class FurnitureClass {
 const char* to_string(FurnitureClass c);
 /// @brief True for the classes outdoor scenes place (trees, bushes, cars, street furniture).
 bool is_outdoor_class(FurnitureClass c);
+/// @brief Every class that indoor (and object) scenes place, or with @p outdoor those outdoor scenes place.
+std::vector<FurnitureClass> placed_classes(bool outdoor);
 
 /// @brief One catalogue entry.
 struct FurnitureItem {
