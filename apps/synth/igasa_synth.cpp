@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <functional>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -90,7 +91,7 @@ int measure(const std::string& dir, double voxel) {
 
 /// --write-furniture: a trimmed library of --kind's classes within @p mib, with its attribution list.
 int write_furniture(const std::string& furniture, const std::string& dir, const std::string& kind, double mib,
-                    std::uint64_t seed) {
+                    std::uint64_t seed, bool simplified) {
   std::string err;
   const auto lib = FurnitureLibrary::load(furniture == "auto" ? FurnitureLibrary::default_dir() : furniture, &err);
   if (!lib) {
@@ -99,12 +100,27 @@ int write_furniture(const std::string& furniture, const std::string& dir, const 
   }
   const std::vector<FurnitureClass> classes = placed_classes(kind == "outdoor");
   const auto budget = static_cast<std::uint64_t>(mib * 1048576.0);
-  const std::vector<int> items = choose_subset(*lib, classes, budget, seed);
+  std::function<std::uint64_t(int)> bytes_of;  // default: the archives' stored bytes
+  std::vector<std::uint64_t> sizes;
+  if (simplified) {
+    // Sizing a simplified model means loading it: every candidate once, in parallel (each size is independent).
+    sizes.assign(lib->items().size(), 0);
+    std::vector<int> todo;
+    for (FurnitureClass c : classes) todo.insert(todo.end(), lib->of_class(c).begin(), lib->of_class(c).end());
+#pragma omp parallel for schedule(dynamic)
+    for (int k = 0; k < static_cast<int>(todo.size()); ++k) {
+      const int i = todo[static_cast<std::size_t>(k)];
+      const std::uint64_t b = lib->simplified_bytes(i);
+      sizes[static_cast<std::size_t>(i)] = b ? b + 160 : 0;  // + the folder's surface-class .mtl
+    }
+    bytes_of = [&sizes](int i) { return sizes[static_cast<std::size_t>(i)]; };
+  }
+  const std::vector<int> items = choose_subset(*lib, classes, budget, seed, bytes_of);
   if (items.empty()) {
     std::cerr << "igasa_synth: no model of the " << kind << " classes fits in " << mib << " MiB\n";
     return 1;
   }
-  if (!lib->write_subset(items, dir, &err)) {
+  if (!lib->write_subset(items, dir, &err, simplified)) {
     std::cerr << "igasa_synth: " << err << "\n";
     return 1;
   }
@@ -130,7 +146,7 @@ int main(int argc, char** argv) {
   double sweep_scale = 1.0, density = 1.0, wall_detail = 0.0, extent_min = 0.08, extent_max = 0.4;
   std::uint64_t seed = 0;
   double omin = -1, omax = -1, voxel = -1, fragment_voxel = -1, aim = -1, aim_distance = 0, max_range = 0, smooth = 0, post_noise = -1;
-  bool quiet = false;
+  bool quiet = false, subset_simplified = false;
   app.add_option("--kind", kind, "scene family")->check(CLI::IsMember({"indoor", "outdoor", "object"}));
   app.add_option("--pairs", pairs, "number of pairs to write (>= 1)");
   app.add_option("--out", out, "output folder (created)");
@@ -193,6 +209,9 @@ int main(int argc, char** argv) {
                  "by --seed within --furniture-mib (to carry the generator to another machine)");
   app.add_option("--furniture-mib", subset_mib, "size limit of --write-furniture's archives (MiB; default 12)")
       ->check(CLI::PositiveNumber);
+  app.add_flag("--furniture-simplified", subset_simplified,
+               "--write-furniture stores each model as the mesh the generator makes of it (1 cm grid indoors): "
+               "many more models fit the budget, and the same meshes load");
   app.add_flag("--quiet", quiet, "no per-pair progress lines");
   try {
     app.parse(argc, argv);
@@ -204,7 +223,7 @@ int main(int argc, char** argv) {
   if (threads > 0) omp_set_num_threads(threads);
 #endif
   if (!measure_dir.empty()) return measure(measure_dir, voxel > 0 ? voxel : 0.025);
-  if (!subset_dir.empty()) return write_furniture(furniture, subset_dir, kind, subset_mib, seed);
+  if (!subset_dir.empty()) return write_furniture(furniture, subset_dir, kind, subset_mib, seed, subset_simplified);
   if (pairs < 1 || out.empty()) {
     std::cerr << "igasa_synth: --pairs N (>= 1) and --out DIR are required\n" << app.help();
     return 2;

@@ -7,6 +7,8 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <map>
 #include <set>
@@ -14,6 +16,7 @@
 
 #ifdef IGASA_SYNTH_HAVE_LIBZIP
 #include <zip.h>
+#include <zlib.h>
 #endif
 
 namespace igasa::synth {
@@ -361,27 +364,55 @@ std::vector<FurnitureItem> parse_catalogue(std::string_view properties, const st
   return items;
 }
 
+Eigen::AlignedBox3f model_source_box(const ObjMesh& obj, const FurnitureItem& item) {
+  if (!obj.source_box.isEmpty()) return obj.source_box;  // a pre-simplified model keeps its source's bounds
+  Eigen::AlignedBox3f box;
+  for (const auto& t : obj.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3f& p = obj.vertices[static_cast<std::size_t>(t[k])];
+      box.extend(item.has_rotation ? Eigen::Vector3f(item.model_rotation * p) : p);
+    }
+  return box;
+}
+
+namespace {
+/// The catalogue's placement of a model: per-axis scale to the catalogue size, the centre and floor it is moved from.
+struct ModelFrame {
+  Eigen::Vector3f s, c;
+  float ymin;
+};
+
+ModelFrame model_frame(const Eigen::AlignedBox3f& box, const FurnitureItem& item) {
+  const Eigen::Vector3f ext = box.sizes();
+  // OBJ axes: x = width, y = height, z = depth (front +z); scale each to the catalogue size like Sweet Home 3D does.
+  const Eigen::Vector3f target(item.width, item.height, item.depth);
+  ModelFrame f;
+  for (int k = 0; k < 3; ++k) f.s[k] = ext[k] > 1e-9f ? target[k] / ext[k] : 1.f;
+  f.c = box.center();
+  f.ymin = box.min().y();
+  return f;
+}
+}  // namespace
+
+float model_cell(FurnitureClass cls) {
+  // 1 cm indoors (well under the 2.5 cm voxel); outdoors LiDAR spacing is several cm at best: 3 cm for cars and
+  // street items, 5 cm for vegetation (the heaviest meshes, up to ~1 M triangles each).
+  if (cls == FurnitureClass::Tree || cls == FurnitureClass::Bush) return 0.05f;
+  if (cls == FurnitureClass::Car || cls == FurnitureClass::StreetFurniture) return 0.03f;
+  return 0.01f;
+}
+
 TriMesh normalize_model(const ObjMesh& obj, const std::vector<ObjMaterial>& materials, const FurnitureItem& item,
                         float cell) {
   TriMesh m;
   if (obj.triangles.empty()) return m;
   std::unordered_map<std::string, Surface> by_name;
   for (const auto& mat : materials) by_name[mat.name] = classify_material(mat);
-  std::vector<Eigen::Vector3f> v(obj.vertices.size());
-  for (std::size_t i = 0; i < v.size(); ++i) v[i] = item.has_rotation ? Eigen::Vector3f(item.model_rotation * obj.vertices[i]) : obj.vertices[i];
-  Eigen::AlignedBox3f box;
-  for (const auto& t : obj.triangles)
-    for (int k = 0; k < 3; ++k) box.extend(v[static_cast<std::size_t>(t[k])]);
-  const Eigen::Vector3f ext = box.sizes();
-  // OBJ axes: x = width, y = height, z = depth (front +z); scale each to the catalogue size like Sweet Home 3D does.
-  const Eigen::Vector3f target(item.width, item.height, item.depth);
-  Eigen::Vector3f s;
-  for (int k = 0; k < 3; ++k) s[k] = ext[k] > 1e-9f ? target[k] / ext[k] : 1.f;
-  const Eigen::Vector3f c = box.center();
-  const float ymin = box.min().y();
-  m.vertices.reserve(v.size());
-  for (const auto& p : v) {
-    const float x = (p.x() - c.x()) * s.x(), y = (p.y() - ymin) * s.y(), z = (p.z() - c.z()) * s.z();
+  const ModelFrame f = model_frame(model_source_box(obj, item), item);
+  m.vertices.reserve(obj.vertices.size());
+  for (const auto& v : obj.vertices) {
+    const Eigen::Vector3f p = item.has_rotation ? Eigen::Vector3f(item.model_rotation * v) : v;
+    const float x = (p.x() - f.c.x()) * f.s.x(), y = (p.y() - f.ymin) * f.s.y(), z = (p.z() - f.c.z()) * f.s.z();
     m.vertices.emplace_back(x, -z, y);  // Y-up -> Z-up; the front (+z) ends up facing -y
   }
   m.triangles = obj.triangles;
@@ -392,8 +423,61 @@ TriMesh normalize_model(const ObjMesh& obj, const std::vector<ObjMaterial>& mate
     const auto it = by_name.find(obj.material_names[static_cast<std::size_t>(mi)]);
     if (it != by_name.end()) m.surfaces[i] = it->second;
   }
-  return cell > 0.f ? cluster_vertices(m, cell) : m;
+  // A model pre-simplified on this grid or a coarser one is kept as it is (clustering again would merge more).
+  return cell > 0.f && !(obj.simplified_cell >= cell) ? cluster_vertices(m, cell) : m;
 }
+
+namespace {
+const char* const kSurfaceMtl = "igasa_surfaces.mtl";
+
+std::string surface_mtl_text() {
+  // One material per Surface, with values classify_material maps back to it.
+  return "# surface classes of igasa's pre-simplified furniture (classify_material reads them back)\n"
+         "newmtl igasa_matte\nKd 0.8 0.8 0.8\nd 1\n"
+         "newmtl igasa_dark\nKd 0.02 0.02 0.02\nd 1\n"
+         "newmtl igasa_transparent\nKd 0.8 0.8 0.8\nd 0.2\n";
+}
+
+std::string simplified_obj_text(const TriMesh& mesh, const Eigen::AlignedBox3f& source_box, const FurnitureItem& item,
+                                float cell, std::size_t source_triangles) {
+  const ModelFrame f = model_frame(source_box, item);
+  const Eigen::Matrix3f inv = item.has_rotation ? Eigen::Matrix3f(item.model_rotation.inverse()) : Eigen::Matrix3f::Identity();
+  std::string out;
+  out.reserve(mesh.vertices.size() * 32 + mesh.triangles.size() * 24 + 256);
+  char buf[160];
+  const auto lo = source_box.min(), hi = source_box.max();
+  std::snprintf(buf, sizeof buf, "#igasa-simplified %.9g %.9g %.9g %.9g %.9g %.9g %.9g %zu\n", static_cast<double>(cell),
+                static_cast<double>(lo.x()), static_cast<double>(lo.y()), static_cast<double>(lo.z()),
+                static_cast<double>(hi.x()), static_cast<double>(hi.y()), static_cast<double>(hi.z()), source_triangles);
+  out += buf;
+  out += "mtllib ";
+  out += kSurfaceMtl;
+  out += "\n";
+  for (const auto& v : mesh.vertices) {
+    // normalize_model's placement undone: back to the file's frame, so the catalogue entry places it as before
+    const Eigen::Vector3f p(v.x() / f.s.x() + f.c.x(), v.z() / f.s.y() + f.ymin, -v.y() / f.s.z() + f.c.z());
+    const Eigen::Vector3f q = inv * p;
+    std::snprintf(buf, sizeof buf, "v %.7g %.7g %.7g\n", static_cast<double>(q.x()), static_cast<double>(q.y()),
+                  static_cast<double>(q.z()));
+    out += buf;
+  }
+  static const char* const names[] = {"igasa_matte", "igasa_dark", "igasa_transparent"};
+  int current = -1;
+  for (std::size_t i = 0; i < mesh.triangles.size(); ++i) {
+    const int sc = static_cast<int>(mesh.surfaces[i]);
+    if (sc != current) {
+      out += "usemtl ";
+      out += names[sc];
+      out += "\n";
+      current = sc;
+    }
+    const auto& t = mesh.triangles[i];
+    std::snprintf(buf, sizeof buf, "f %d %d %d\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    out += buf;
+  }
+  return out;
+}
+}  // namespace
 
 // ---------------------------------------------------------------------------------------------------------------
 
@@ -539,6 +623,25 @@ void FurnitureLibrary::set_cache_budget(std::size_t triangles) {
   impl_->evict(-1);
 }
 
+TriMesh FurnitureLibrary::load_mesh(int index, Eigen::AlignedBox3f* source_box, std::size_t* source_triangles) const {
+  const FurnitureItem& item = items_[static_cast<std::size_t>(index)];
+  std::string text;
+  if (!impl_->read(item.archive, item.model_path, text)) return {};
+  const ObjMesh obj = parse_obj(text);
+  std::vector<ObjMaterial> mats;
+  const std::string dir = std::filesystem::path(item.model_path).parent_path().generic_string();
+  for (const auto& lib : obj.mtllibs) {
+    std::string mtl;
+    if (impl_->read(item.archive, dir.empty() ? lib : dir + "/" + lib, mtl)) {
+      auto more = parse_mtl(mtl);
+      mats.insert(mats.end(), more.begin(), more.end());
+    }
+  }
+  if (source_box) *source_box = model_source_box(obj, item);
+  if (source_triangles) *source_triangles = obj.source_triangles ? obj.source_triangles : obj.triangles.size();
+  return normalize_model(obj, mats, item, model_cell(item.cls));
+}
+
 std::shared_ptr<const FurnitureModel> FurnitureLibrary::model(int index) const {
   if (index < 0 || static_cast<std::size_t>(index) >= items_.size()) return nullptr;
   {
@@ -551,33 +654,15 @@ std::shared_ptr<const FurnitureModel> FurnitureLibrary::model(int index) const {
   }
   // Load outside the cache lock so other threads can use cached models meanwhile; the result only depends on the
   // archive contents, so whoever loads first, every caller sees the same model.
-  const FurnitureItem& item = items_[static_cast<std::size_t>(index)];
   std::shared_ptr<FurnitureModel> model;
-  std::size_t tris = 0;
-  std::string text;
-  if (impl_->read(item.archive, item.model_path, text)) {
-    const ObjMesh obj = parse_obj(text);
-    std::vector<ObjMaterial> mats;
-    const std::string dir = std::filesystem::path(item.model_path).parent_path().generic_string();
-    for (const auto& lib : obj.mtllibs) {
-      std::string mtl;
-      if (impl_->read(item.archive, dir.empty() ? lib : dir + "/" + lib, mtl)) {
-        auto more = parse_mtl(mtl);
-        mats.insert(mats.end(), more.begin(), more.end());
-      }
-    }
-    // 1 cm indoors (well under the 2.5 cm voxel); outdoors LiDAR spacing is several cm at best: 3 cm for cars and
-    // street items, 5 cm for vegetation (the heaviest meshes, up to ~1 M triangles each).
-    const bool plant = item.cls == FurnitureClass::Tree || item.cls == FurnitureClass::Bush;
-    const bool street = item.cls == FurnitureClass::Car || item.cls == FurnitureClass::StreetFurniture;
-    TriMesh mesh = normalize_model(obj, mats, item, plant ? 0.05f : street ? 0.03f : 0.01f);
-    if (!mesh.empty()) {
-      model = std::make_shared<FurnitureModel>();
-      model->source_triangles = obj.triangles.size();
-      model->bvh = std::make_shared<TriangleBvh>(mesh);
-      model->bounds = model->bvh->bounds();
-      tris = mesh.size();
-    }
+  std::size_t tris = 0, source_tris = 0;
+  TriMesh mesh = load_mesh(index, nullptr, &source_tris);
+  if (!mesh.empty()) {
+    model = std::make_shared<FurnitureModel>();
+    model->source_triangles = source_tris;
+    model->bvh = std::make_shared<TriangleBvh>(mesh);
+    model->bounds = model->bvh->bounds();
+    tris = mesh.size();
   }
   std::lock_guard<std::mutex> lock(impl_->cache_m);
   auto it = impl_->cache.find(index);
@@ -655,18 +740,66 @@ std::uint64_t FurnitureLibrary::stored_bytes(int index) const {
   return bytes;
 }
 
-bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::string& dir, std::string* error) const {
+std::string FurnitureLibrary::simplified_obj(int index) const {
+  if (index < 0 || static_cast<std::size_t>(index) >= items_.size()) return {};
+  Eigen::AlignedBox3f box;
+  std::size_t source_tris = 0;
+  const TriMesh mesh = load_mesh(index, &box, &source_tris);
+  if (mesh.empty()) return {};
+  const FurnitureItem& item = items_[static_cast<std::size_t>(index)];
+  return simplified_obj_text(mesh, box, item, model_cell(item.cls), source_tris);
+}
+
+std::uint64_t FurnitureLibrary::simplified_bytes(int index) const {
+#ifdef IGASA_SYNTH_HAVE_LIBZIP
+  const std::string text = simplified_obj(index);
+  if (text.empty()) return 0;
+  // Level 9 deflate, as write_subset stores it (zlib's 6-byte wrapper aside).
+  uLongf n = compressBound(static_cast<uLong>(text.size()));
+  std::vector<Bytef> buf(n);
+  if (compress2(buf.data(), &n, reinterpret_cast<const Bytef*>(text.data()), static_cast<uLong>(text.size()), 9) != Z_OK)
+    return 0;
+  return n;
+#else
+  (void)index;
+  return 0;
+#endif
+}
+
+bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::string& dir, std::string* error,
+                                    bool simplified) const {
   auto fail = [&](const std::string& why) {
     if (error) *error = why;
     return false;
   };
 #ifdef IGASA_SYNTH_HAVE_LIBZIP
   std::map<std::size_t, std::set<std::string>> wanted;  // archive -> entry names, sorted for a stable layout
+  std::map<std::size_t, std::map<std::string, int>> rewrite;  // archive -> model path -> entry it is simplified for
   for (int i : items) {
     if (i < 0 || static_cast<std::size_t>(i) >= items_.size()) return fail("write_subset: no entry " + std::to_string(i));
     const FurnitureItem& it = items_[static_cast<std::size_t>(i)];
-    for (auto& name : model_entries(impl_->archives[it.archive]->entries, it.model_path))
-      wanted[it.archive].insert(std::move(name));
+    const auto names = model_entries(impl_->archives[it.archive]->entries, it.model_path);
+    if (!simplified || names.empty()) {
+      for (const auto& name : names) wanted[it.archive].insert(name);
+      continue;
+    }
+    rewrite[it.archive].emplace(it.model_path, i);
+  }
+  if (simplified) {
+    // A model file two chosen entries place differently (another rotation, so another source box) travels as it is.
+    for (int i : items) {
+      const FurnitureItem& it = items_[static_cast<std::size_t>(i)];
+      auto& r = rewrite[it.archive];
+      const auto f = r.find(it.model_path);
+      if (f == r.end() || f->second == i) continue;
+      const FurnitureItem& other = items_[static_cast<std::size_t>(f->second)];
+      if (other.has_rotation != it.has_rotation || (it.has_rotation && other.model_rotation != it.model_rotation)) {
+        for (const auto& name : model_entries(impl_->archives[it.archive]->entries, it.model_path))
+          wanted[it.archive].insert(name);
+        r.erase(f);
+      }
+    }
+    for (const auto& kv : rewrite) wanted[kv.first];  // an archive is written even when all its models are rewritten
   }
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
@@ -677,9 +810,47 @@ bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::st
     int zerr = 0;
     zip_t* dst = zip_open(out.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &zerr);
     if (!dst) return fail("cannot write " + out);
+    // Pre-simplified models: their OBJ text is made before the archive lock is taken (loading a model reads the
+    // archive too), with one surface-class .mtl per model folder.
+    std::deque<std::string> texts;  // kept in place until zip_close reads them
+    std::set<std::string> mtl_dirs;
+    const auto rw = rewrite.find(ai);
+    std::vector<std::string> made;
+    if (rw != rewrite.end()) {
+      for (const auto& [path, i] : rw->second) {
+        made.push_back(simplified_obj(i));
+        if (made.back().empty()) {
+          zip_discard(dst);
+          return fail("cannot load " + path + " from " + src.path);
+        }
+      }
+    }
     std::lock_guard<std::mutex> lock(src.m);  // zip_close reads from the source archive
     std::vector<std::string> all(names.begin(), names.end());
     all.insert(all.begin(), kProperties);
+    if (rw != rewrite.end()) {
+      std::size_t m = 0;
+      for (const auto& [path, i] : rw->second) {
+        (void)i;
+        texts.push_back(std::move(made[m++]));
+        std::vector<std::pair<std::string, std::size_t>> add{{path, texts.size() - 1}};
+        const std::string d = parent_of(path);
+        if (mtl_dirs.insert(d).second) {
+          texts.push_back(surface_mtl_text());
+          add.emplace_back(d.empty() ? std::string(kSurfaceMtl) : d + "/" + kSurfaceMtl, texts.size() - 1);
+        }
+        for (const auto& [name, k] : add) {
+          zip_source_t* s = zip_source_buffer(dst, texts[k].data(), texts[k].size(), 0);
+          const zip_int64_t idx = s ? zip_file_add(dst, name.c_str(), s, ZIP_FL_ENC_UTF_8) : -1;
+          if (idx < 0 || zip_set_file_compression(dst, static_cast<zip_uint64_t>(idx), ZIP_CM_DEFLATE, 9) != 0) {
+            if (s && idx < 0) zip_source_free(s);
+            const std::string why = zip_strerror(dst);
+            zip_discard(dst);
+            return fail("cannot add " + name + " to " + out + ": " + why);
+          }
+        }
+      }
+    }
     for (const auto& name : all) {
       const auto e = src.entries.find(name);
       if (e == src.entries.end()) {
@@ -710,7 +881,8 @@ bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::st
 }
 
 std::vector<int> choose_subset(const FurnitureLibrary& lib, const std::vector<FurnitureClass>& classes,
-                               std::uint64_t budget_bytes, std::uint64_t seed) {
+                               std::uint64_t budget_bytes, std::uint64_t seed,
+                               const std::function<std::uint64_t(int)>& bytes_of) {
   const std::set<FurnitureClass> want(classes.begin(), classes.end());
   const std::uint64_t cap = budget_bytes / 50;
   struct Candidate {
@@ -721,8 +893,9 @@ std::vector<int> choose_subset(const FurnitureLibrary& lib, const std::vector<Fu
   };
   std::vector<Candidate> order;
   for (std::size_t i = 0; i < lib.items().size(); ++i) {
-    const std::uint64_t b = lib.stored_bytes(static_cast<int>(i));
-    if (!want.count(lib.items()[i].cls) || b == 0 || b > cap) continue;
+    if (!want.count(lib.items()[i].cls)) continue;
+    const std::uint64_t b = bytes_of ? bytes_of(static_cast<int>(i)) : lib.stored_bytes(static_cast<int>(i));
+    if (b == 0 || b > cap) continue;
     order.push_back({splitmix64(seed ^ (0x9E3779B97F4A7C15ull * (i + 1))), static_cast<int>(i), b});
   }
   std::sort(order.begin(), order.end());

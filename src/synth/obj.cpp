@@ -106,6 +106,14 @@ ObjMesh parse_obj(std::string_view text) {
       current = it->second;
     } else if (tag == "mtllib") {
       m.mtllibs.emplace_back(c.rest());
+    } else if (tag == "#igasa-simplified") {
+      float v[8];
+      for (float& x : v)
+        if (!c.number(x)) return;
+      if (!(v[0] > 0.f) || !(v[1] <= v[4] && v[2] <= v[5] && v[3] <= v[6]) || !(v[7] >= 0.f)) return;
+      m.simplified_cell = v[0];
+      m.source_box = Eigen::AlignedBox3f(Eigen::Vector3f(v[1], v[2], v[3]), Eigen::Vector3f(v[4], v[5], v[6]));
+      m.source_triangles = static_cast<std::size_t>(v[7]);
     }
   });
   return m;

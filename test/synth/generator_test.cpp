@@ -635,6 +635,100 @@ TEST(Furniture, TrimmedLibraryHoldsExactlyTheChosenModels) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(Furniture, SimplifiedLibraryLoadsTheSameMeshesSmaller) {
+  // The simplified form stores the generator's own 1 cm mesh of each model, so the budget no longer favours simple
+  // models: it must load to the same triangles, bounds and surface classes as the full model, in fewer bytes.
+  auto lib = furniture_or_skip();
+  if (!lib) GTEST_SKIP() << "no furniture library (package sweethome3d-furniture or libzip missing)";
+  // One entry per indoor class (the first in item order), plus a rotated one and one with glass where there are.
+  std::vector<int> chosen;
+  for (FurnitureClass c : placed_classes(false))
+    if (!lib->of_class(c).empty()) chosen.push_back(lib->of_class(c).front());
+  bool rotated = false;
+  for (int i : chosen) rotated = rotated || lib->items()[static_cast<std::size_t>(i)].has_rotation;
+  for (std::size_t i = 0; i < lib->items().size() && !rotated; ++i) {
+    const FurnitureItem& it = lib->items()[i];
+    if (it.has_rotation && it.cls != FurnitureClass::Excluded && !is_outdoor_class(it.cls)) {
+      chosen.push_back(static_cast<int>(i));
+      rotated = true;
+    }
+  }
+  EXPECT_TRUE(rotated);
+  // Glass goes through the surface-class .mtl: make sure one chosen model has some.
+  auto has_glass = [&](int i) {
+    const auto m = lib->model(i);
+    for (int t = 0; m && t < static_cast<int>(m->bvh->triangle_count()); ++t)
+      if (m->bvh->surface(t) == Surface::Transparent) return true;
+    return false;
+  };
+  bool glass = std::any_of(chosen.begin(), chosen.end(), has_glass);
+  for (FurnitureClass c : placed_classes(false))
+    for (std::size_t j = 0; j < lib->of_class(c).size() && j < 8 && !glass; ++j)
+      if (has_glass(lib->of_class(c)[j])) {
+        chosen.push_back(lib->of_class(c)[j]);
+        glass = true;
+      }
+  EXPECT_TRUE(glass);
+  std::sort(chosen.begin(), chosen.end());
+  chosen.erase(std::unique(chosen.begin(), chosen.end()), chosen.end());
+  ASSERT_GE(chosen.size(), 8u);
+
+  const std::string dir = (std::filesystem::temp_directory_path() / "igasa_simplified_furniture").string();
+  std::filesystem::remove_all(dir);
+  std::string err;
+  ASSERT_TRUE(lib->write_subset(chosen, dir, &err, true)) << err;
+  auto sub = FurnitureLibrary::load(dir, &err);
+  ASSERT_TRUE(sub) << err;
+  ASSERT_EQ(sub->items().size(), chosen.size());
+  std::uint64_t full = 0, simplified = 0;
+  for (std::size_t k = 0; k < chosen.size(); ++k) {
+    const FurnitureItem& a = lib->items()[static_cast<std::size_t>(chosen[k])];
+    EXPECT_EQ(sub->items()[k].id, a.id);
+    const auto ma = lib->model(chosen[k]);
+    const auto mb = sub->model(static_cast<int>(k));
+    ASSERT_TRUE(ma && mb) << a.id;
+    EXPECT_EQ(mb->source_triangles, ma->source_triangles) << a.id;
+    ASSERT_EQ(mb->bvh->triangle_count(), ma->bvh->triangle_count()) << a.id;
+    EXPECT_LT((mb->bounds.min() - ma->bounds.min()).cwiseAbs().maxCoeff(), 1e-4f) << a.id;
+    EXPECT_LT((mb->bounds.max() - ma->bounds.max()).cwiseAbs().maxCoeff(), 1e-4f) << a.id;
+    // Same triangles in the same order (prim indices are mesh order): the same surface classes and facing.
+    std::size_t same_surface = 0, same_normal = 0;
+    for (int t = 0; t < static_cast<int>(ma->bvh->triangle_count()); ++t) {
+      same_surface += ma->bvh->surface(t) == mb->bvh->surface(t);
+      same_normal += ma->bvh->normal(t).dot(mb->bvh->normal(t)) > 0.99f;
+    }
+    EXPECT_EQ(same_surface, ma->bvh->triangle_count()) << a.id;
+    EXPECT_GE(same_normal, ma->bvh->triangle_count() * 99 / 100) << a.id;
+    // And what a sensor sees: rays through the bounds hit at the same depth.
+    Rng rng(static_cast<std::uint64_t>(k) + 1);
+    auto u = [&rng] { return static_cast<float>(rng.uniform()); };
+    auto n = [&rng] { return static_cast<float>(rng.normal()); };
+    int hits = 0, same_hits = 0;
+    for (int r = 0; r < 200; ++r) {
+      Ray ray;
+      const Eigen::Vector3f target =
+          ma->bounds.min() + (ma->bounds.sizes().array() * Eigen::Array3f(u(), u(), u())).matrix();
+      ray.origin = ma->bounds.center() + Eigen::Vector3f(n(), n(), n()).normalized() * 5.f;
+      ray.dir = (target - ray.origin).normalized();
+      Hit ha, hb;
+      if (!ma->bvh->intersect(ray, ha)) continue;
+      ++hits;
+      same_hits += mb->bvh->intersect(ray, hb) && std::abs(ha.t - hb.t) < 1e-3f;
+    }
+    EXPECT_GE(same_hits, hits * 98 / 100) << a.id;
+    full += lib->stored_bytes(chosen[k]);
+    simplified += lib->simplified_bytes(chosen[k]);
+  }
+  EXPECT_LT(simplified, full / 2);  // the point of it
+  // The generator runs on it.
+  GeneratorConfig c = small_indoor(4);
+  c.indoor.boxes_probability = 0.0;
+  const Pair p = Generator(c, sub).generate(0);
+  ASSERT_FALSE(p.src.empty());
+  ASSERT_FALSE(p.furniture.empty());
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Generator, ObjectPairIsObjectSizedWithExactGtAndSteeredOverlap) {
   // Primitives only (no catalogue needed): one object scaled to 8-40 cm, two partial scans from steered viewpoints.
   GeneratorConfig c;
