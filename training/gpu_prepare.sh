@@ -3,12 +3,15 @@
 # device call carries: 64 MiB in all, the repository's tracked and untracked-not-ignored files included.
 #   training/gpu_prepare.sh [POOL ...]     (default: the shipped indoor lineage's pools synth_train2, 3, 7, 9)
 # Writes training/data_cache/gpu_libs (the trainer's C API and the shared libraries it needs beyond the C and C++
-# runtimes), training/data_cache/gpu_synth (the pair generator igasa_synth with its libraries, and a trimmed
-# furniture library of FURNITURE_MIB, so that the device's spare cores generate new pairs while it trains) and
+# runtimes), training/data_cache/gpu_synth (the pair generator igasa_synth with its libraries, and the indoor
+# furniture library pre-simplified to the generator's own 1 cm meshes within FURNITURE_MIB, so that the device's
+# spare cores generate new pairs while it trains) and
 # training/data_cache/gpu_pack (pack_pool.py's compact pairs, sized to what is left: the first samples, and all of
 # them should the generator not run there), and prints the device call's carry list. The folders are git-ignored.
 # LIMIT_MIB / MARGIN_MIB override 64 / 6, PACK_VOXEL the pack's voxel (0.035 m, under the model's 0.05; LOG.md
-# session 34), FURNITURE_MIB the furniture's share (12; GEN=0 leaves the generator out), SYNTH the generator's path.
+# session 34), FURNITURE_MIB the furniture's share (20: all 546 indoor models take 15.9 MiB pre-simplified, and
+# pairs made from them match the full catalogue's, LOG.md session 35; GEN=0 leaves the generator out), SYNTH the
+# generator's path.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-/root/.cache/igasa/venv/bin/python}
@@ -19,7 +22,7 @@ PACK=training/data_cache/gpu_pack
 GEN_DIR=training/data_cache/gpu_synth
 PACK_VOXEL=${PACK_VOXEL:-0.035}
 GEN=${GEN:-1}
-FURNITURE_MIB=${FURNITURE_MIB:-12}
+FURNITURE_MIB=${FURNITURE_MIB:-20}
 SYNTH=${SYNTH:-build/apps/igasa_synth}
 if [ $# -gt 0 ]; then POOLS=("$@"); else
   POOLS=(training/data_cache/synth_train2 training/data_cache/synth_train3 training/data_cache/synth_train7
@@ -44,7 +47,8 @@ copy_deps() {  # BINARY DEST: the shared libraries BINARY links beyond those run
 copy_deps "$LIBS/libigasa_capi.so" "$LIBS"
 
 # 2. The generator: igasa_synth and what it links beyond the C and C++ runtimes (compressed: libcrypto is 4.6 MB),
-#    and furniture of the indoor classes within FURNITURE_MIB.
+#    and the furniture of the indoor classes within FURNITURE_MIB, each model stored as the mesh the generator makes
+#    of it (a trimmed copy of the originals held 192 of 546 models in 12 MiB, biased to simple ones: LOG.md session 34).
 rm -rf "$GEN_DIR"
 if [ "$GEN" = 1 ]; then
   [ -x "$SYNTH" ] || { echo "[gpu_prepare] no $SYNTH (ninja -C build igasa_synth_app), or GEN=0" >&2; exit 2; }
@@ -54,7 +58,8 @@ if [ "$GEN" = 1 ]; then
   mkdir -p "$GEN_DIR"
   tar -C "$stage" -cJf "$GEN_DIR/bin.tar.xz" .
   rm -rf "$stage"
-  "$SYNTH" --write-furniture "$GEN_DIR/furniture" --kind indoor --furniture-mib "$FURNITURE_MIB" --seed 1
+  "$SYNTH" --write-furniture "$GEN_DIR/furniture" --kind indoor --furniture-mib "$FURNITURE_MIB" --seed 1 \
+    --furniture-simplified
 fi
 
 # 3. What travels besides the pack.

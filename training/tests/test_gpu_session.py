@@ -57,7 +57,8 @@ def test_session_generates_pairs_while_it_trains(tmp_path):
     os.makedirs(os.path.join(gen, "bin"))
     shutil.copy(synth, os.path.join(gen, "bin", "igasa_synth"))
     subprocess.run(["tar", "-C", os.path.join(gen, "bin"), "-cJf", os.path.join(gen, "bin.tar.xz"), "."], check=True)
-    subprocess.run([synth, "--write-furniture", os.path.join(gen, "furniture"), "--furniture-mib", "1", "--seed", "2"],
+    subprocess.run([synth, "--write-furniture", os.path.join(gen, "furniture"), "--furniture-mib", "1", "--seed", "2",
+                    "--furniture-simplified"],
                    check=True, capture_output=True)
     init = str(tmp_path / "tiny.safetensors")
     subprocess.run([sys.executable, os.path.join(REPO, "training", "export.py"), "--random-init", "--seed", "3",
