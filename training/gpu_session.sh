@@ -11,7 +11,7 @@
 # GPU_MINUTES (training budget, default 7.5: a call may run 10 minutes), WORKERS (8), GEN_JOBS (6; 0: the pack
 # only), DEVICE (cuda; cpu for a dry run here), PY (python3), INIT (a weights file to start from instead of the
 # widened shipped one, with CONFIG its model configuration), PACK, LIBS and SYNTH_DIR (the carried folders),
-# GEN_ARGS (extra igasa_synth flags, e.g. --width 80 for a quick test) and PACK_REPEAT (1: the pack's weight
+# GEN_ARGS (extra igasa_synth flags, e.g. --width 80 for a quick test) and PACK_REPEAT (2: the pack's weight
 # beside the new pairs) override.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -90,12 +90,13 @@ stop_generators() {
   gen_pids=()
 }
 trap stop_generators EXIT
-# With the generator, the pack is listed PACK_REPEAT times (default 1) beside the new pairs. Session 34 listed it
-# twice because its trimmed library's pairs trained the low-overlap real pairs less well than the full pools; the
-# pre-simplified library of session 35 holds every indoor model and its pairs match the full catalogue's (LOG.md).
+# With the generator, the pack is listed PACK_REPEAT times (default 2) beside the new pairs, so that pairs of the
+# full pools keep a share of the samples as the pool grows: 396 generated pairs, even from the whole catalogue
+# (session 35's pre-simplified library), trained the low-overlap real pairs less well by the end of 2154 CPU steps
+# than the pools or their 239-pair pack (LOG.md "Session 34", "Session 35").
 data=(--data "$PACK")
 if [ ${#gen_pids[@]} -gt 0 ]; then
-  for ((r = 1; r < ${PACK_REPEAT:-1}; ++r)); do data+=(--data "$PACK"); done
+  for ((r = 1; r < ${PACK_REPEAT:-2}; ++r)); do data+=(--data "$PACK"); done
   data+=(--data "$GEN")
 fi
 offset=0
