@@ -23,7 +23,7 @@ struct ObjMesh {
   std::vector<std::string> mtllibs;           ///< `mtllib` file names in order of appearance
   std::size_t skipped_faces = 0;              ///< faces dropped for out-of-range indices or fewer than 3 vertices
   /// @brief Set by a `#igasa-simplified cell x0 y0 z0 x1 y1 z1 n` record (a trimmed library's pre-simplified model,
-  ///        see write_simplified_obj): the grid it was clustered on (m, 0 = not simplified), the source model's
+  ///        see FurnitureLibrary::write_subset): the grid it was clustered on (m, 0 = not simplified), the source model's
   ///        bounds after the catalogue rotation (file units) and its triangle count.
   float simplified_cell = 0.f;
   Eigen::AlignedBox3f source_box;             ///< see simplified_cell; empty when not given
