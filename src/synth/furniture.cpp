@@ -8,7 +8,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <deque>
 #include <filesystem>
 #include <map>
 #include <set>
@@ -807,48 +806,38 @@ bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::st
   for (const auto& [ai, names] : wanted) {
     Impl::Archive& src = *impl_->archives[ai];
     const std::string out = (std::filesystem::path(dir) / std::filesystem::path(src.path).filename()).string();
-    int zerr = 0;
-    zip_t* dst = zip_open(out.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &zerr);
-    if (!dst) return fail("cannot write " + out);
-    // Pre-simplified models: their OBJ text is made before the archive lock is taken (loading a model reads the
-    // archive too), with one surface-class .mtl per model folder.
-    std::deque<std::string> texts;  // kept in place until zip_close reads them
+    // Pre-simplified models: their OBJ texts (one surface-class .mtl per model folder) are made before the archive
+    // lock is taken, since loading a model reads the archive too.
+    std::vector<std::string> texts;  // complete before zip_source_buffer points into them; read at zip_close
+    std::vector<std::pair<std::string, std::size_t>> made;  // entry name -> its text in texts
     std::set<std::string> mtl_dirs;
     const auto rw = rewrite.find(ai);
-    std::vector<std::string> made;
     if (rw != rewrite.end()) {
       for (const auto& [path, i] : rw->second) {
-        made.push_back(simplified_obj(i));
-        if (made.back().empty()) {
-          zip_discard(dst);
-          return fail("cannot load " + path + " from " + src.path);
-        }
-      }
-    }
-    std::lock_guard<std::mutex> lock(src.m);  // zip_close reads from the source archive
-    std::vector<std::string> all(names.begin(), names.end());
-    all.insert(all.begin(), kProperties);
-    if (rw != rewrite.end()) {
-      std::size_t m = 0;
-      for (const auto& [path, i] : rw->second) {
-        (void)i;
-        texts.push_back(std::move(made[m++]));
-        std::vector<std::pair<std::string, std::size_t>> add{{path, texts.size() - 1}};
+        texts.push_back(simplified_obj(i));
+        if (texts.back().empty()) return fail("cannot load " + path + " from " + src.path);
+        made.emplace_back(path, texts.size() - 1);
         const std::string d = parent_of(path);
         if (mtl_dirs.insert(d).second) {
           texts.push_back(surface_mtl_text());
-          add.emplace_back(d.empty() ? std::string(kSurfaceMtl) : d + "/" + kSurfaceMtl, texts.size() - 1);
+          made.emplace_back(d.empty() ? std::string(kSurfaceMtl) : d + "/" + kSurfaceMtl, texts.size() - 1);
         }
-        for (const auto& [name, k] : add) {
-          zip_source_t* s = zip_source_buffer(dst, texts[k].data(), texts[k].size(), 0);
-          const zip_int64_t idx = s ? zip_file_add(dst, name.c_str(), s, ZIP_FL_ENC_UTF_8) : -1;
-          if (idx < 0 || zip_set_file_compression(dst, static_cast<zip_uint64_t>(idx), ZIP_CM_DEFLATE, 9) != 0) {
-            if (s && idx < 0) zip_source_free(s);
-            const std::string why = zip_strerror(dst);
-            zip_discard(dst);
-            return fail("cannot add " + name + " to " + out + ": " + why);
-          }
-        }
+      }
+    }
+    int zerr = 0;
+    zip_t* dst = zip_open(out.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &zerr);
+    if (!dst) return fail("cannot write " + out);
+    std::lock_guard<std::mutex> lock(src.m);  // zip_close reads from the source archive
+    std::vector<std::string> all(names.begin(), names.end());
+    all.insert(all.begin(), kProperties);
+    for (const auto& [name, k] : made) {
+      zip_source_t* s = zip_source_buffer(dst, texts[k].data(), texts[k].size(), 0);
+      const zip_int64_t idx = s ? zip_file_add(dst, name.c_str(), s, ZIP_FL_ENC_UTF_8) : -1;
+      if (idx < 0 || zip_set_file_compression(dst, static_cast<zip_uint64_t>(idx), ZIP_CM_DEFLATE, 9) != 0) {
+        if (s && idx < 0) zip_source_free(s);
+        const std::string why = zip_strerror(dst);
+        zip_discard(dst);
+        return fail("cannot add " + name + " to " + out + ": " + why);
       }
     }
     for (const auto& name : all) {
