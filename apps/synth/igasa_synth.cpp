@@ -101,17 +101,19 @@ int write_furniture(const std::string& furniture, const std::string& dir, const 
   const std::vector<FurnitureClass> classes = placed_classes(kind == "outdoor");
   const auto budget = static_cast<std::uint64_t>(mib * 1048576.0);
   std::function<std::uint64_t(int)> bytes_of;  // default: the archives' stored bytes
+  std::vector<std::string> texts;                // simplified models, made once: for their size and to write them
   std::vector<std::uint64_t> sizes;
   if (simplified) {
-    // Sizing a simplified model means loading it: every candidate once, in parallel (each size is independent).
+    // Sizing a simplified model means making it: every candidate once, in parallel (each is independent).
+    texts.assign(lib->items().size(), std::string());
     sizes.assign(lib->items().size(), 0);
     std::vector<int> todo;
     for (FurnitureClass c : classes) todo.insert(todo.end(), lib->of_class(c).begin(), lib->of_class(c).end());
 #pragma omp parallel for schedule(dynamic)
     for (int k = 0; k < static_cast<int>(todo.size()); ++k) {
-      const int i = todo[static_cast<std::size_t>(k)];
-      const std::uint64_t b = lib->simplified_bytes(i);
-      sizes[static_cast<std::size_t>(i)] = b ? b + 160 : 0;  // + the folder's surface-class .mtl
+      const auto i = static_cast<std::size_t>(todo[static_cast<std::size_t>(k)]);
+      texts[i] = lib->simplified_obj(static_cast<int>(i));
+      sizes[i] = FurnitureLibrary::simplified_text_bytes(texts[i]);
     }
     bytes_of = [&sizes](int i) { return sizes[static_cast<std::size_t>(i)]; };
   }
@@ -120,7 +122,8 @@ int write_furniture(const std::string& furniture, const std::string& dir, const 
     std::cerr << "igasa_synth: no model of the " << kind << " classes fits in " << mib << " MiB\n";
     return 1;
   }
-  if (!lib->write_subset(items, dir, &err, simplified)) {
+  const auto made = [&texts](int i) { return texts[static_cast<std::size_t>(i)]; };
+  if (!lib->write_subset(items, dir, &err, simplified, simplified ? std::function<std::string(int)>(made) : nullptr)) {
     std::cerr << "igasa_synth: " << err << "\n";
     return 1;
   }

@@ -749,24 +749,33 @@ std::string FurnitureLibrary::simplified_obj(int index) const {
   return simplified_obj_text(mesh, box, item, model_cell(item.cls), source_tris);
 }
 
-std::uint64_t FurnitureLibrary::simplified_bytes(int index) const {
+std::uint64_t FurnitureLibrary::simplified_bytes(int index) const { return simplified_text_bytes(simplified_obj(index)); }
+
+std::uint64_t FurnitureLibrary::simplified_text_bytes(const std::string& obj_text) {
 #ifdef IGASA_SYNTH_HAVE_LIBZIP
-  const std::string text = simplified_obj(index);
-  if (text.empty()) return 0;
-  // Level 9 deflate, as write_subset stores it (zlib's 6-byte wrapper aside).
-  uLongf n = compressBound(static_cast<uLong>(text.size()));
-  std::vector<Bytef> buf(n);
-  if (compress2(buf.data(), &n, reinterpret_cast<const Bytef*>(text.data()), static_cast<uLong>(text.size()), 9) != Z_OK)
-    return 0;
-  return n;
+  if (obj_text.empty()) return 0;
+  // Level 9 deflate, as write_subset stores both files (zlib's 6-byte wrapper aside; zip headers not counted, as
+  // stored_bytes does not count them either).
+  auto deflated = [](const std::string& text) -> std::uint64_t {
+    uLongf n = compressBound(static_cast<uLong>(text.size()));
+    std::vector<Bytef> buf(n);
+    if (compress2(buf.data(), &n, reinterpret_cast<const Bytef*>(text.data()), static_cast<uLong>(text.size()), 9) !=
+        Z_OK)
+      return 0;
+    return n;
+  };
+  static const std::uint64_t mtl = deflated(surface_mtl_text());  // each model folder carries one
+  const std::uint64_t obj = deflated(obj_text);
+  return obj ? obj + mtl : 0;
 #else
-  (void)index;
+  (void)obj_text;
   return 0;
 #endif
 }
 
 bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::string& dir, std::string* error,
-                                    bool simplified) const {
+                                    bool simplified,
+                                    const std::function<std::string(int)>& simplified_text) const {
   auto fail = [&](const std::string& why) {
     if (error) *error = why;
     return false;
@@ -814,7 +823,7 @@ bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::st
     const auto rw = rewrite.find(ai);
     if (rw != rewrite.end()) {
       for (const auto& [path, i] : rw->second) {
-        texts.push_back(simplified_obj(i));
+        texts.push_back(simplified_text ? simplified_text(i) : simplified_obj(i));
         if (texts.back().empty()) return fail("cannot load " + path + " from " + src.path);
         made.emplace_back(path, texts.size() - 1);
         const std::string d = parent_of(path);
@@ -865,6 +874,8 @@ bool FurnitureLibrary::write_subset(const std::vector<int>& items, const std::st
 #else
   (void)items;
   (void)dir;
+  (void)simplified;
+  (void)simplified_text;
   return fail("igasa_synth was built without libzip; furniture archives cannot be written");
 #endif
 }

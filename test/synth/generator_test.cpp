@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <set>
 #include <sstream>
 #include <string>
@@ -720,6 +721,32 @@ TEST(Furniture, SimplifiedLibraryLoadsTheSameMeshesSmaller) {
     simplified += lib->simplified_bytes(chosen[k]);
   }
   EXPECT_LT(simplified, full / 2);  // the point of it
+  // The sizes choose_subset budgets with are what the folder takes: every model's OBJ and .mtl plus each archive's
+  // catalogue, short only of the zip headers (well under 512 bytes an entry).
+  std::set<std::size_t> archives;
+  for (int i : chosen) archives.insert(lib->items()[static_cast<std::size_t>(i)].archive);
+  std::uint64_t estimate = simplified;
+  for (std::size_t a : archives) estimate += lib->catalogue_bytes(a);
+  auto folder_bytes = [](const std::string& d) {
+    std::map<std::string, std::uintmax_t> sizes;
+    for (const auto& e : std::filesystem::directory_iterator(d))
+      if (e.path().extension() == ".sh3f") sizes[e.path().filename().string()] = e.file_size();
+    return sizes;
+  };
+  const auto written = folder_bytes(dir);
+  std::uintmax_t total = 0;
+  for (const auto& kv : written) total += kv.second;
+  EXPECT_GE(total, estimate);
+  EXPECT_LE(total, estimate + 512 * (2 * chosen.size() + archives.size()));
+  // A caller that made the texts already (igasa_synth sizes every candidate) hands them over: the same archives.
+  EXPECT_EQ(FurnitureLibrary::simplified_text_bytes(lib->simplified_obj(chosen[0])), lib->simplified_bytes(chosen[0]));
+  std::map<int, std::string> texts;
+  for (int i : chosen) texts[i] = lib->simplified_obj(i);
+  const std::string dir2 = dir + "_given";
+  std::filesystem::remove_all(dir2);
+  ASSERT_TRUE(lib->write_subset(chosen, dir2, &err, true, [&texts](int i) { return texts.at(i); })) << err;
+  EXPECT_EQ(folder_bytes(dir2), written);
+  std::filesystem::remove_all(dir2);
   // The generator runs on it.
   GeneratorConfig c = small_indoor(4);
   c.indoor.boxes_probability = 0.0;

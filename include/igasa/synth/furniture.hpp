@@ -164,12 +164,17 @@ class FurnitureLibrary {
   ///        @p error on failure.
   ///        With @p simplified, each model travels as the mesh the generator makes of it (clustered on its class's
   ///        model_cell, surface classes in a small .mtl; a much smaller OBJ that loads to the same triangles).
+  ///        @p simplified_text gives entry i's simplified_obj when the caller has made it already (default: made here).
   bool write_subset(const std::vector<int>& items, const std::string& dir, std::string* error = nullptr,
-                    bool simplified = false) const;
+                    bool simplified = false,
+                    const std::function<std::string(int)>& simplified_text = nullptr) const;
   /// @brief OBJ text of entry @p index as write_subset(simplified) stores it (empty when the model is unreadable).
   std::string simplified_obj(int index) const;
-  /// @brief Compressed bytes of simplified_obj(@p index) at deflate level 9 (0 when unreadable).
+  /// @brief Bytes entry @p index takes in a simplified subset: simplified_obj and its folder's .mtl at deflate
+  ///        level 9 (0 when unreadable).
   std::uint64_t simplified_bytes(int index) const;
+  /// @brief simplified_bytes of an entry whose simplified_obj text is @p obj_text (0 when empty).
+  static std::uint64_t simplified_text_bytes(const std::string& obj_text);
 
  private:
   FurnitureLibrary();
