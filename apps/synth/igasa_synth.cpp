@@ -122,8 +122,9 @@ int write_furniture(const std::string& furniture, const std::string& dir, const 
     std::cerr << "igasa_synth: no model of the " << kind << " classes fits in " << mib << " MiB\n";
     return 1;
   }
+  // Asked for only when simplified (texts is empty otherwise).
   const auto made = [&texts](int i) { return texts[static_cast<std::size_t>(i)]; };
-  if (!lib->write_subset(items, dir, &err, simplified, simplified ? std::function<std::string(int)>(made) : nullptr)) {
+  if (!lib->write_subset(items, dir, &err, simplified, made)) {
     std::cerr << "igasa_synth: " << err << "\n";
     return 1;
   }
