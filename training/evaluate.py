@@ -32,6 +32,9 @@ from igasa import preprocess as pp  # noqa: E402
 from igasa.model import pyramid_to_torch  # noqa: E402
 
 KEYS = ("coarse_ir", "coarse_ir_ov", "coarse_ir_top", "fine_ir", "dense_ir")
+# reported too for files with an overlap head (losses.metrics): its node accuracy and the candidates it keeps
+OV_KEYS = ("ov_acc", "ov_recall", "ov_precision", "coarse_ir_ovf", "fine_ir_ovf", "fine_n", "fine_n_ovf",
+           "fine_true", "fine_true_ovf")
 
 
 def stored_overlap(ref):
@@ -48,9 +51,10 @@ def evaluate(weights, refs, rotations, repeats, crop_points, seed, small_deg=30.
     out = {}
     loaded = [r.load(cfg["voxel_size"]) for r in refs]
     overlaps = [stored_overlap(r) for r in refs]
+    keys = KEYS + (OV_KEYS if cfg.get("overlap_head") else ())
     for mode in rotations:
         mode_id = zlib.crc32(mode.encode())
-        acc = {k: [] for k in KEYS}
+        acc = {k: [] for k in keys}
         samples = []
         for i, (s, t, T) in enumerate(loaded):
             for rep in range(repeats):
@@ -59,10 +63,10 @@ def evaluate(weights, refs, rotations, repeats, crop_points, seed, small_deg=30.
                 smp = D.make_sample(s, t, T, cfg, rng, aug, name=refs[i].name, crop_points=crop_points)
                 res = model(pyramid_to_torch(smp.src), pyramid_to_torch(smp.tgt))
                 m = Lo.metrics(res, smp, cfg)
-                for k in KEYS:
-                    acc[k].append(m[k])
+                for k in keys:
+                    acc[k].append(m.get(k, 0.0))
                 samples.append({"pair": refs[i].name, "repeat": rep, "overlap": overlaps[i],
-                                **{k: float(m[k]) for k in KEYS}})
+                                **{k: float(m.get(k, 0.0)) for k in keys}})
         out[mode] = {k: float(np.mean(v)) for k, v in acc.items()}
         out[mode]["n"] = len(acc[KEYS[0]])
         out[mode]["samples"] = samples
@@ -102,9 +106,9 @@ def main(argv=None):
                 for smp in m["samples"]:
                     ov = "-" if smp["overlap"] is None else f"{smp['overlap']:.2f}"
                     print(f"  {mode:5s} {smp['pair']:<24} rep {smp['repeat']} overlap {ov:>4} " +
-                          " ".join(f"{k} {smp[k]:.4f}" for k in KEYS))
+                          " ".join(f"{k} {smp[k]:.4f}" for k in KEYS + OV_KEYS if k in smp))
             print(f"{w} [{cfg['kpconv_frame']}] {mode:5s} n={m['n']:3d} " +
-                  " ".join(f"{k} {m[k]:.4f}" for k in KEYS), flush=True)
+                  " ".join(f"{k} {m[k]:.4f}" for k in KEYS + OV_KEYS if k in m), flush=True)
     if a.json:
         with open(a.json, "w") as f:
             json.dump(results, f, indent=1)

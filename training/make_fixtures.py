@@ -8,8 +8,8 @@
 - ops.safetensors: single-operator cases (KPConv, GroupNorm, LayerNorm, attention with additive bias, max pool,
   sinusoid, softplus, GSE on tiny node sets, the max_points stride rule).
 - tiny_lrf_model.safetensors, tiny_lrf_case.safetensors: the same pair through a model with kpconv_frame "lrf"
-  (KPConv in local reference frames, spec 2.5), with the frames of every neighbour list; no GSE tensor (the GSE does
-  not depend on kpconv_frame and tiny_case checks it).
+  (KPConv in local reference frames, spec 2.5) and the overlap head, with the frames of every neighbour list and
+  the head's probabilities; no GSE tensor (the GSE does not depend on kpconv_frame and tiny_case checks it).
 - README.md: every tensor's name, dtype and shape, and what it is.
 
     /root/.cache/igasa/venv/bin/python training/make_fixtures.py [--out test/data/parity]
@@ -112,6 +112,7 @@ DESCR = {
     "{c}.blocks.{b}.self": "after block b's RPE self-attention + FFN",
     "{c}.blocks.{b}.cross": "after block b's cross-attention + FFN (block output)",
     "{c}.phi": "coarse descriptors (N_m, coarse_dim), unit norm",
+    "{c}.overlap": "overlap head: probability (N_m, 1) that a minor node lies in the overlap (models with the head)",
     "{c}.delta": "fine descriptors (N_1, fine_dim), unit norm",
 }
 
@@ -309,7 +310,8 @@ def readme(path, case, ops, model_meta, info, cfg, lrf=None):
             "",
             "## tiny_lrf_model.safetensors, tiny_lrf_case.safetensors",
             "The same raw pair through a random-init, perturbed model with `kpconv_frame` = `\"lrf\"` (every KPConv",
-            "works in local reference frames, MODEL_SPEC 2.5); config:",
+            "works in local reference frames, MODEL_SPEC 2.5) and the overlap head (`{c}.overlap`: each minor node's",
+            "probability of lying in the overlap); config:",
             "```json",
             json.dumps(json.loads(C.to_json(lcfg))),
             "```",
@@ -356,7 +358,7 @@ def main(argv=None):
     X.write_safetensors(os.path.join(a.out, "ops.safetensors"), ops, {"igasa.fixture_version": FIXTURE_VERSION})
 
     # The lrf twin: same pair and max_points, another weight seed, KPConv in local reference frames.
-    lcfg = C.validate(dict(cfg, kpconv_frame="lrf"))
+    lcfg = C.validate(dict(cfg, kpconv_frame="lrf", overlap_head=True))
     lmodel = Mo.IGASA(lcfg, seed=a.seed + 7)
     perturb_(lmodel, a.seed + 7)
     lpath = os.path.join(a.out, "tiny_lrf_model.safetensors")

@@ -61,6 +61,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 CSV_FIELDS = ["step", "epoch", "wall_s", "loss", "loss_coarse", "loss_fine", "loss_pose", "lr", "sec_per_step",
               "data_s", "n_src", "n_tgt", "n_minor_src", "n_minor_tgt", "coarse_pos", "val_coarse_ir",
               "val_coarse_ir_ov", "val_fine_ir", "val_dense_ir", "val_fine_n", "val_loss"]
+# appended for models with an overlap head (a run's header never changes: the config is fixed at its start)
+CSV_FIELDS_OVERLAP = ["loss_overlap", "val_ov_acc", "val_coarse_ir_ovf", "val_fine_ir_ovf", "val_fine_n_ovf"]
 
 
 def parse_args(argv=None):
@@ -86,6 +88,8 @@ def parse_args(argv=None):
     g.add_argument("--config", default="indoor", help="preset (indoor, paper, tiny) or a yaml/json file")
     g.add_argument("--loss", default=None, help="JSON object or file overriding igasa.losses.DEFAULT_LOSS")
     g.add_argument("--init-weights", default=None, help="start from a weights file (fine-tuning)")
+    g.add_argument("--train-only", nargs="+", default=None, metavar="PREFIX",
+                   help="train only the parameters whose names start with a prefix (e.g. overlap_); the rest frozen")
     g = ap.add_argument_group("optimisation")
     g.add_argument("--lr", type=float, default=2e-4)
     g.add_argument("--weight-decay", type=float, default=1e-4)
@@ -294,7 +298,17 @@ def main(argv=None):
     # ---- model and optimizer
     model = IGASA(cfg, seed=a.seed)
     if a.init_weights and not ck:
-        sd, _, init_cfg = X.load_weights(a.init_weights, model)
+        if cfg["overlap_head"]:
+            # a file without the head starts it at random init; every other tensor must match as usual
+            sd, _, init_cfg = X.load_weights(a.init_weights)
+            ref = model.state_dict()
+            new = [k for k in ref if k not in sd and k.startswith("overlap_")]
+            sd.update({k: ref[k] for k in new})
+            X.check_state_dict(a.init_weights, sd, model)
+            if new:
+                print(f"[train] init weights {a.init_weights}: overlap head starts at random init", flush=True)
+        else:
+            sd, _, init_cfg = X.load_weights(a.init_weights, model)
         if init_cfg is not None and abs(init_cfg["voxel_size"] - cfg["voxel_size"]) > 1e-9:
             # e.g. outdoor_lrf from indoor_lrf weights: same network at another length scale (config.scaled)
             s = cfg["voxel_size"] / init_cfg["voxel_size"]
@@ -313,6 +327,11 @@ def main(argv=None):
     modes = (a.gse_mode, a.rpe_mode)
     print(f"[train] device {device}" + (f" ({torch.cuda.get_device_name(device)})" if device.type == "cuda" else "")
           + f", gse {a.gse_mode}, rpe {a.rpe_mode}", flush=True)
+    if a.train_only:
+        for n, p in model.named_parameters():
+            p.requires_grad_(any(n.startswith(pre) for pre in a.train_only))
+        print(f"[train] training only {sum(p.numel() for p in model.parameters() if p.requires_grad)} parameters "
+              f"({', '.join(a.train_only)}*)", flush=True)
     opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=a.lr, weight_decay=a.weight_decay)
     step, total_wall, data_index = 0, 0.0, 0
     rng = np.random.default_rng(a.seed)
@@ -339,7 +358,8 @@ def main(argv=None):
     csv_path = os.path.join(run_dir, "log.csv")
     new_csv = not os.path.isfile(csv_path)
     csv_file = open(csv_path, "a", newline="")
-    writer = csv.DictWriter(csv_file, fieldnames=CSV_FIELDS, extrasaction="ignore")
+    fields = CSV_FIELDS + (CSV_FIELDS_OVERLAP if cfg["overlap_head"] else [])
+    writer = csv.DictWriter(csv_file, fieldnames=fields, extrasaction="ignore")
     if new_csv:
         writer.writeheader()
 
@@ -460,7 +480,8 @@ def main(argv=None):
             ev = evaluate(model, val, cfg, loss_cfg, device, modes)
             row.update({f"val_{k}": v for k, v in ev.items()})
             print(f"[train] step {step} held-out: " +
-                  ", ".join(f"{k} {v:.3f}" for k, v in ev.items() if k.endswith("_ir") or k == "loss"), flush=True)
+                  ", ".join(f"{k} {v:.3f}" for k, v in ev.items()
+                            if k.endswith(("_ir", "_ovf")) or k in ("loss", "ov_acc")), flush=True)
         writer.writerow(row)
         if step % a.log_every == 0 or step == start_step + 1:
             recent = hist[-50:]

@@ -64,6 +64,7 @@ ModelConfig ModelConfig::from_json(const std::string& text) {
   if (!j.is_object()) bad("not a JSON object");
   std::set<std::string> known(std::begin(kKeys), std::end(kKeys));
   known.insert("kpconv_frame");  // optional (MODEL_SPEC 1): absent = "global"
+  known.insert("overlap_head");  // optional (MODEL_SPEC 1): absent = false
   for (auto it = j.begin(); it != j.end(); ++it)
     if (!known.count(it.key())) bad("unknown key '" + it.key() + "'");
   for (const char* k : kKeys)
@@ -103,6 +104,10 @@ ModelConfig ModelConfig::from_json(const std::string& text) {
     if (!j["kpconv_frame"].is_string()) bad("key 'kpconv_frame' must be a string");
     c.kpconv_frame = j["kpconv_frame"].get<std::string>();
   }
+  if (j.contains("overlap_head")) {
+    if (!j["overlap_head"].is_boolean()) bad("key 'overlap_head' must be true or false");
+    c.overlap_head = j["overlap_head"].get<bool>();
+  }
   c.validate();
   return c;
 }
@@ -133,6 +138,7 @@ std::string ModelConfig::to_json() const {
   j["igar_tau"] = igar_tau;
   j["max_points"] = max_points;
   if (kpconv_frame != "global") j["kpconv_frame"] = kpconv_frame;
+  if (overlap_head) j["overlap_head"] = true;
   return j.dump();
 }
 

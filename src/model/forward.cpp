@@ -397,6 +397,12 @@ void Model::interact(const EncodedCloud* const cl[2], Tensor x[2], const Forward
     nn::l2_normalize(o.phi, 1e-12f);
     detail::dense(w, "fine_proj", cl[i]->fine, o.delta);
     nn::l2_normalize(o.delta, 1e-12f);
+    if (cfg_.overlap_head) {
+      Tensor h;
+      detail::unary(w, "overlap_unary", xf, true, h);
+      detail::dense(w, "overlap_out", h, o.overlap);
+      nn::sigmoid(o.overlap);
+    }
     t_heads[i] = since(th);
   };
   for (int b = 0; b < cfg_.num_blocks; ++b) {
@@ -425,6 +431,7 @@ void Model::interact(const EncodedCloud* const cl[2], Tensor x[2], const Forward
     const CloudFeatures& o = i == 0 ? res.src : res.tgt;
     record(trace, std::string(names[i]) + "phi", o.phi);
     record(trace, std::string(names[i]) + "delta", o.delta);
+    if (cfg_.overlap_head) record(trace, std::string(names[i]) + "overlap", o.overlap);
   }
 }
 

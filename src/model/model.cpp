@@ -91,6 +91,10 @@ std::vector<ExpectedTensor> Model::expected_tensors(const ModelConfig& c) {
   }
   add_linear(e, "coarse_proj", d, c.coarse_dim);
   add_linear(e, "fine_proj", c.width(1), c.fine_dim);
+  if (c.overlap_head) {
+    add_unary(e, "overlap_unary", d, d);
+    add_linear(e, "overlap_out", d, 1);
+  }
   return e;
 }
 

@@ -82,6 +82,7 @@ const std::vector<std::pair<std::string, Section>>& schema() {
                 {"max_candidates", field(&RegistrationConfig::fpfh, &FpfhConfig::max_candidates)}}},
       {"learned", {{"coarse_topk", field(&RegistrationConfig::learned, &LearnedConfig::coarse_topk)},
                    {"coarse_temperature", field(&RegistrationConfig::learned, &LearnedConfig::coarse_temperature)},
+                   {"overlap_threshold", field(&RegistrationConfig::learned, &LearnedConfig::overlap_threshold)},
                    {"first_pass_superpoints",
                     field(&RegistrationConfig::learned, &LearnedConfig::first_pass_superpoints)},
                    {"coarse_pass_factor", field(&RegistrationConfig::learned, &LearnedConfig::coarse_pass_factor)},
@@ -171,6 +172,9 @@ void RegistrationConfig::validate() const {
   require(std::isfinite(learned.coarse_temperature) && learned.coarse_temperature > 0 &&
               learned.coarse_temperature <= 10,
           "learned.coarse_temperature must be in (0, 10]");
+  require(std::isfinite(learned.overlap_threshold) && learned.overlap_threshold >= 0 &&
+              learned.overlap_threshold <= 1,
+          "learned.overlap_threshold must be in [0, 1]");
   require(learned.first_pass_superpoints == 0 || (learned.first_pass_superpoints >= 16 &&
                                                   learned.first_pass_superpoints <= 1000000),
           "learned.first_pass_superpoints must be 0 (off) or in [16, 1e6]");

@@ -270,8 +270,20 @@ class LearnedSource : public CorrespondenceSource {
     // 2. Every coarse candidate's patches go on to fine matching. T_init and the paper's geometric top-k are
     //    applied by the shared back end to the resulting point matches: filtering the patches by a T_init here would
     //    make every candidate agree with that T_init and void the back end's inlier-ratio validation.
-    std::vector<int> keep(coarse.size());
-    for (std::size_t k = 0; k < coarse.size(); ++k) keep[k] = static_cast<int>(k);
+    //    With an overlap head, a pair whose node is predicted outside the overlap is dropped first (Predator's
+    //    idea: at low overlap most nodes lie outside it, and their patches add only false matches). The
+    //    probabilities are the network's own, not a pose's, so the validation stays honest.
+    std::vector<int> keep;
+    const double ov_thr = cfg.learned.overlap_threshold;
+    const bool use_ov = ov_thr > 0 && S.overlap.numel() == static_cast<std::int64_t>(ps.size()) &&
+                        T.overlap.numel() == static_cast<std::int64_t>(pt.size());
+    for (std::size_t k = 0; k < coarse.size(); ++k)
+      if (!use_ov || (S.overlap.data()[pairs[k].first] >= ov_thr && T.overlap.data()[pairs[k].second] >= ov_thr))
+        keep.push_back(static_cast<int>(k));
+    if (use_ov && keep.size() < 3) {  // the head sees no overlap: leave the pairs to the back end's judgement
+      keep.resize(coarse.size());
+      for (std::size_t k = 0; k < coarse.size(); ++k) keep[k] = static_cast<int>(k);
+    }
     timings.add("coarse_matching", since(t0));
 
     // 3. Fine matches: mutual nearest level-1 descriptors inside each kept node pair's patches.

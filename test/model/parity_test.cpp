@@ -221,6 +221,10 @@ TEST(ParityLrf, EveryStageMatchesPyTorch) {
   print(e, "lrf parity, exact GSE + exact RPE");
   EXPECT_GE(e.compared, 10);
   EXPECT_TRUE(e.all_within());
+  // The twin carries the overlap head: its probabilities are among the compared stages.
+  ASSERT_TRUE(m->config().overlap_head);
+  EXPECT_EQ(e.err.count("src.overlap"), 1u);
+  EXPECT_EQ(e.err.count("tgt.overlap"), 1u);
   const Comparison f = compare(*m, c, ForwardOptions());
   print(f, "lrf parity, GSE tables + RPE folding (engine default)");
   EXPECT_TRUE(f.all_within());
@@ -230,6 +234,7 @@ TEST(ParityLrf, EveryStageMatchesPyTorch) {
   const auto r = m->forward_pyramids(fixture_pyramid(c, "src", L), fixture_pyramid(c, "tgt", L));
   EXPECT_LE(scaled_err(r.src.phi, c.tensor("src.phi")), 1e-4);
   EXPECT_LE(scaled_err(r.tgt.delta, c.tensor("tgt.delta")), 1e-4);
+  EXPECT_LE(scaled_err(r.tgt.overlap, c.tensor("tgt.overlap")), 1e-4);
   igasa::Pyramid bad = fixture_pyramid(c, "src", L);
   igasa::add_local_frames(bad, m->config().init_radius);
   bad.conv_frames[1].pop_back();

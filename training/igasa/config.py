@@ -17,7 +17,7 @@ CONFIG_KEYS = (
 )
 # Optional keys (spec section 1) with their defaults: absent = default, and to_json() omits a key at its default, so
 # the files written before the key existed stay valid (and byte-identical when re-exported).
-OPTIONAL_KEYS = {"kpconv_frame": "global"}
+OPTIONAL_KEYS = {"kpconv_frame": "global", "overlap_head": False}
 KPCONV_FRAMES = ("global", "lrf")
 
 # The shipped indoor model (spec section 1, column "shipped indoor").
@@ -95,6 +95,8 @@ def validate(cfg: Dict[str, Any]) -> Dict[str, Any]:
     c = {k: copy.deepcopy(cfg[k]) for k in CONFIG_KEYS}
     for k, v in OPTIONAL_KEYS.items():
         c[k] = copy.deepcopy(cfg.get(k, v))
+    if not isinstance(c["overlap_head"], bool):
+        raise ValueError(f"overlap_head must be true or false, got {c['overlap_head']!r}")
     if c["kpconv_frame"] not in KPCONV_FRAMES:
         raise ValueError(f"kpconv_frame must be one of {KPCONV_FRAMES}, got {c['kpconv_frame']!r}")
     if c["arch"] != ARCH:

@@ -157,18 +157,30 @@ def load_weights(path: str, model=None):
             problems.append(f"{k}: dtype {v.dtype} (expected F32 or F16)")
         sd[k] = v.float()
     if model is not None:
-        ref = model.state_dict()
-        for k, v in ref.items():
-            if k not in sd:
-                problems.append(f"missing tensor {k} {tuple(v.shape)}")
-            elif tuple(sd[k].shape) != tuple(v.shape):
-                problems.append(f"{k}: shape {tuple(sd[k].shape)} != expected {tuple(v.shape)}")
-        for k in sd:
-            if k not in ref:
-                problems.append(f"unexpected tensor {k}")
+        problems += state_dict_problems(sd, model)
     if problems:
         raise WeightsError(f"{path}: " + "; ".join(problems))
     return sd, meta, cfg
+
+
+def state_dict_problems(sd: Dict[str, torch.Tensor], model) -> list:
+    """Every tensor of `model` missing from `sd` or of another shape, and every tensor of `sd` it lacks."""
+    problems = []
+    ref = model.state_dict()
+    for k, v in ref.items():
+        if k not in sd:
+            problems.append(f"missing tensor {k} {tuple(v.shape)}")
+        elif tuple(sd[k].shape) != tuple(v.shape):
+            problems.append(f"{k}: shape {tuple(sd[k].shape)} != expected {tuple(v.shape)}")
+    problems += [f"unexpected tensor {k}" for k in sd if k not in ref]
+    return problems
+
+
+def check_state_dict(path: str, sd: Dict[str, torch.Tensor], model) -> None:
+    """Raises WeightsError naming every mismatch between `sd` (read from `path`) and `model`."""
+    problems = state_dict_problems(sd, model)
+    if problems:
+        raise WeightsError(f"{path}: " + "; ".join(problems))
 
 
 def model_from_weights(path: str):

@@ -44,6 +44,7 @@ DEFAULT_LOSS = {
     "ds_unmatched_weight": 0.0,  # > 0: push the dual-softmax peak of nodes outside the overlap down
     "lowov_power": 0.0, "lowov_ref": 0.4, "lowov_max": 3.0,  # > 0: weight low-overlap pairs' coarse loss up
     "pose_temperature": 0.05, "pose_max_nodes": 128,
+    "w_overlap": 1.0,            # overlap head (models with overlap_head only): class-balanced BCE per minor node
 }
 
 
@@ -115,6 +116,23 @@ def unmatched_penalty(logp, O):
         return logp.sum() * 0.0
     pmax = torch.exp(torch.cat(terms)).clamp(max=1.0 - 1e-6)
     return -torch.log1p(-pmax).mean()
+
+
+def overlap_targets(O: np.ndarray, thr: float):
+    """(src, tgt) node labels of the overlap head: a node is in the overlap when its patch-overlap row (column) of O
+    sums to at least `thr` (about that share of its points lie near the other cloud under the ground truth)."""
+    return O.sum(1) >= thr, O.sum(0) >= thr
+
+
+def overlap_bce(logit, target: np.ndarray):
+    """Class-balanced BCE: positives and negatives each weigh half (low-overlap pairs have few positives)."""
+    y = torch.from_numpy(target.astype(np.float32)).to(logit.device)
+    npos = float(target.sum())
+    nneg = float(len(target) - npos)
+    if npos == 0 or nneg == 0:
+        return F.binary_cross_entropy_with_logits(logit, y)
+    w = torch.where(y > 0.5, 0.5 / npos, 0.5 / nneg)
+    return (w * F.binary_cross_entropy_with_logits(logit, y, reduction="none")).sum()
 
 
 def pair_overlap(O: np.ndarray) -> float:
@@ -221,6 +239,11 @@ def compute(out, sample, model_cfg, cfg=None):
         lp = pose_loss(out, sample, model_cfg, cfg)
         total = total + cfg["w_pose"] * lp
         logs["loss_pose"] = float(lp.detach())
+    if cfg["w_overlap"] > 0 and "overlap_logit" in out["src"]:
+        ys, yt = overlap_targets(sample.overlap, cfg["pos_overlap"])
+        lo = 0.5 * (overlap_bce(out["src"]["overlap_logit"], ys) + overlap_bce(out["tgt"]["overlap_logit"], yt))
+        total = total + cfg["w_overlap"] * lo
+        logs["loss_overlap"] = float(lo.detach())
     logs["loss"] = float(total.detach())
     return total, logs
 
@@ -266,8 +289,8 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
     b_of = pp.compose_up(sample.tgt, 1, m)
     tab_s = patch_table(a_of, len(Ms))
     tab_t = patch_table(b_of, len(Mt))
-    src_m, tgt_m = [], []
-    for a, b in pairs:
+    src_m, tgt_m, pair_of = [], [], []
+    for k, (a, b) in enumerate(pairs):
         ia = tab_s[a][tab_s[a] >= 0]
         ib = tab_t[b][tab_t[b] >= 0]
         if len(ia) == 0 or len(ib) == 0:
@@ -278,14 +301,31 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
         mutual = c[r] == np.arange(len(ia))
         src_m.append(ia[mutual])
         tgt_m.append(ib[r[mutual]])
+        pair_of.append(np.full(int(mutual.sum()), k))
     thr = 2 * v0
+    e = np.zeros(0)
     if src_m:
         si, ti = np.concatenate(src_m), np.concatenate(tgt_m)
         e = np.linalg.norm(ps[si].astype(np.float64) @ T[:3, :3].T + T[:3, 3] - pt[ti], axis=1)
-        res["fine_ir"] = float(np.mean(e < thr))
-        res["fine_n"] = float(len(si))
-    else:
-        res["fine_ir"], res["fine_n"] = 0.0, 0.0
+    res["fine_ir"] = float(np.mean(e < thr)) if len(e) else 0.0
+    res["fine_n"] = float(len(e))
+    if "overlap_logit" in out["src"]:
+        # the overlap head: its accuracy on the nodes, and the candidates it keeps (both nodes predicted in)
+        os_ = torch.sigmoid(out["src"]["overlap_logit"]).cpu().numpy()
+        ot_ = torch.sigmoid(out["tgt"]["overlap_logit"]).cpu().numpy()
+        ys, yt = overlap_targets(sample.overlap, DEFAULT_LOSS["pos_overlap"])
+        pred, lab = np.concatenate([os_, ot_]) >= 0.5, np.concatenate([ys, yt])
+        res["ov_acc"] = float(np.mean(pred == lab))
+        res["ov_recall"] = float(pred[lab].mean()) if lab.any() else 0.0
+        res["ov_precision"] = float(lab[pred].mean()) if pred.any() else 0.0
+        keep = (os_[pairs[:, 0]] >= 0.5) & (ot_[pairs[:, 1]] >= 0.5)
+        res["coarse_ir_ovf"] = float(np.mean(dist[keep] < 1.5 * C.voxel(model_cfg, m))) if keep.any() else 0.0
+        if len(e):
+            kf = keep[np.concatenate(pair_of)]
+            res["fine_ir_ovf"] = float(np.mean(e[kf] < thr)) if kf.any() else 0.0
+            res["fine_n_ovf"] = float(kf.sum())
+            res["fine_true"] = float((e < thr).sum())
+            res["fine_true_ovf"] = float((e[kf] < thr).sum())
     sim = torch.from_numpy(ds) @ torch.from_numpy(dt).t()
     r = sim.argmax(1).numpy()
     c = sim.argmax(0).numpy()

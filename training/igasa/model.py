@@ -598,6 +598,11 @@ class IGASA(nn.Module):
         W = C.widths(cfg)
         self.coarse_proj = nn.Linear(cfg["hidden_dim"], cfg["coarse_dim"])
         self.fine_proj = nn.Linear(W[1], cfg["fine_dim"])
+        if cfg["overlap_head"]:
+            # Per-node probability of lying in the overlap (paper L_c's estimated overlap; Predator / CAST's head),
+            # read from the interacted features, so it is conditioned on the other cloud.
+            self.overlap_unary = Unary(cfg["hidden_dim"], cfg["hidden_dim"])
+            self.overlap_out = nn.Linear(cfg["hidden_dim"], 1)
 
     def encode(self, pyr, record=None, prefix=""):
         """Per-cloud part: backbone + HCLA + GSE."""
@@ -634,9 +639,13 @@ class IGASA(nn.Module):
                 "delta": F.normalize(self.fine_proj(bb["fine"]), dim=-1, eps=1e-12),
                 "f_int": x,
             }
+            if cfg["overlap_head"]:
+                out[name]["overlap_logit"] = self.overlap_out(self.overlap_unary(x)).squeeze(-1)
             if record is not None:
                 record[f"{name}.phi"] = out[name]["phi"]
                 record[f"{name}.delta"] = out[name]["delta"]
+                if cfg["overlap_head"]:
+                    record[f"{name}.overlap"] = torch.sigmoid(out[name]["overlap_logit"]).unsqueeze(-1)
         return out
 
 

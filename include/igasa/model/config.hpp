@@ -38,6 +38,9 @@ struct ModelConfig {
   /// KPConv offset frame (MODEL_SPEC 2.5): "global" (world axes) or "lrf" (local reference frames); optional JSON
   /// key, absent = "global", and to_json() omits it for "global" so older files round-trip unchanged
   std::string kpconv_frame = "global";
+  /// Per-node overlap head (tensors overlap_unary.*, overlap_out.*: probability that a minor node lies in the
+  /// other cloud's overlap); optional JSON key, absent = false, and to_json() omits it when false
+  bool overlap_head = false;
 
   /// @brief Parses the `igasa.model_config` JSON; throws igasa::ConfigError naming a missing, unknown or
   ///        ill-typed key, or an inconsistent value (see validate()).

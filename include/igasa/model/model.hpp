@@ -55,6 +55,9 @@ struct CloudFeatures {
   int minor_level = 2;                 ///< level of the matched nodes
   nn::Tensor phi;                      ///< (N_minor, coarse_dim) unit coarse descriptors of the minor nodes
   nn::Tensor delta;                    ///< (N_1, fine_dim) unit fine descriptors of the level-1 points
+  /// (N_minor, 1) probability in [0, 1] that a minor node lies in the overlap (the optional overlap head; empty
+  /// for a file without it)
+  nn::Tensor overlap;
   /// @brief Minor node coordinates (m).
   const Cloud& minor_points() const { return pyramid.points[static_cast<std::size_t>(minor_level)]; }
   /// @brief Level-1 point coordinates (m).

@@ -34,6 +34,10 @@ struct LearnedConfig {
   /// raised the inlier ratio 2.5x on the gate's pairs but registered no more of them, see training/LOG.md)
   int coarse_topk = 0;
   double coarse_temperature = 0.1;  ///< t of that dual softmax (unitless; the training loss's ds_temperature)
+  /// weights with an overlap head only: keep the coarse pairs whose two nodes both have an overlap probability
+  /// >= this (unitless, [0, 1]; 0 = keep all, and a file without the head ignores it); all pairs stay when fewer
+  /// than 3 would
+  double overlap_threshold = 0.0;
   /// superpoints per cloud of a first, cheaper pass of the network on a cloud larger than that (cropped to its
   /// central region, as limits.learned_max_superpoints does); the pass at limits.learned_max_superpoints runs
   /// only when that pose is not valid. 0 = off (one pass). Attention is O(N^2): 1000 of 1500 halves an outdoor
