@@ -25,5 +25,6 @@ validation:
   min_inlier_ratio: 0.02
   min_uniqueness: 1.5
 learned:
+  overlap_threshold: 0.3  # with a file that has the overlap head: skip superpoint pairs it puts outside the overlap (README, "Correspondence sources")
   ensemble_pass: 4      # a last pass on 4 re-posed copies when no pass gives a valid pose (README, "Correspondence sources")
   coarse_pass_factor: 2  # one more pass at 2x the network's voxel when a cropped pass gives no valid pose (README, "Large and odd input")
