@@ -2,8 +2,6 @@
 // probability instead of every node's nearest both ways.
 #include <gtest/gtest.h>
 
-#include <set>
-#include <tuple>
 
 #include "igasa/core/errors.hpp"
 #include "igasa/pipeline/learned_source.hpp"
@@ -16,18 +14,9 @@ using namespace igasa::rel;
 namespace {
 
 RegistrationResult run(int topk, int threads = 1) {
-  RegistrationConfig c;
-  c.features = FeatureMode::Learned;
-  c.weights = kTinyModel;
-  c.num_threads = threads;
+  RegistrationConfig c = learned_config(kTinyModel, threads);
   c.learned.coarse_topk = topk;
-  return Pipeline(c, {make_learned_source(c)}).align(example().src, example().tgt);
-}
-
-std::set<std::tuple<float, float, float, float, float, float>> keys(const PointMatches& m) {
-  std::set<std::tuple<float, float, float, float, float, float>> s;
-  for (const auto& x : m) s.emplace(x.p.x(), x.p.y(), x.p.z(), x.q.x(), x.q.y(), x.q.z());
-  return s;
+  return run_learned(c);
 }
 
 }  // namespace
@@ -42,20 +31,12 @@ TEST(CoarseTopk, FewerPairsGiveFewerCandidatesAndAllPairsContainTheNearestSet) {
   EXPECT_GT(every.num_candidates, all_nn.num_candidates);
   // Fine matching of a node pair does not depend on which other pairs are kept, so the matches of the
   // nearest-both-ways pairs are among those of all pairs.
-  const auto a = keys(all_nn.candidates), e = keys(every.candidates);
-  std::size_t missing = 0;
-  for (const auto& k : a) missing += e.count(k) == 0;
-  EXPECT_EQ(missing, 0u);
+  EXPECT_EQ(missing_from(all_nn.candidates, every.candidates), 0u);
 }
 
 TEST(CoarseTopk, SameCandidatesWhateverTheThreadCount) {
   const RegistrationResult one = run(64, 1), two = run(64, 2);
-  ASSERT_EQ(one.candidates.size(), two.candidates.size());
-  for (std::size_t i = 0; i < one.candidates.size(); ++i) {
-    EXPECT_EQ(one.candidates[i].p, two.candidates[i].p);
-    EXPECT_EQ(one.candidates[i].q, two.candidates[i].q);
-    EXPECT_EQ(one.candidates[i].weight, two.candidates[i].weight);
-  }
+  expect_same_candidates(one.candidates, two.candidates);
   EXPECT_TRUE(one.T_target_source.isApprox(two.T_target_source, 0.0));
 }
 

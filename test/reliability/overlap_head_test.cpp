@@ -3,8 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <set>
-#include <tuple>
 #include <vector>
 
 #include "igasa/core/errors.hpp"
@@ -22,18 +20,9 @@ namespace {
 const std::string kHeadModel = std::string(IGASA_TEST_DATA_DIR) + "/parity/tiny_lrf_model.safetensors";
 
 RegistrationResult run(const std::string& weights, double threshold, int threads = 1) {
-  RegistrationConfig c;
-  c.features = FeatureMode::Learned;
-  c.weights = weights;
-  c.num_threads = threads;
+  RegistrationConfig c = learned_config(weights, threads);
   c.learned.overlap_threshold = threshold;
-  return Pipeline(c, {make_learned_source(c)}).align(example().src, example().tgt);
-}
-
-std::set<std::tuple<float, float, float, float, float, float>> keys(const PointMatches& m) {
-  std::set<std::tuple<float, float, float, float, float, float>> s;
-  for (const auto& x : m) s.emplace(x.p.x(), x.p.y(), x.p.z(), x.q.x(), x.q.y(), x.q.z());
-  return s;
+  return run_learned(c);
 }
 
 /// The median overlap probability the head gives the example's minor nodes (both clouds).
@@ -73,29 +62,20 @@ TEST(OverlapHead, ThresholdKeepsASubsetOfTheCandidates) {
   EXPECT_GT(some.num_candidates, 0u);
   EXPECT_LT(some.num_candidates, all.num_candidates);
   // Fine matching of a node pair does not depend on which other pairs are kept.
-  const auto a = keys(all.candidates), s = keys(some.candidates);
-  std::size_t missing = 0;
-  for (const auto& k : s) missing += a.count(k) == 0;
-  EXPECT_EQ(missing, 0u);
+  EXPECT_EQ(missing_from(some.candidates, all.candidates), 0u);
 }
 
 TEST(OverlapHead, NoPairLeftOrNoHeadKeepsEveryPair) {
   const RegistrationResult all = run(kHeadModel, 0.0);
   // No node reaches probability 1: fewer than 3 pairs would remain, so all of them stay.
-  EXPECT_EQ(keys(run(kHeadModel, 1.0).candidates), keys(all.candidates));
+  EXPECT_EQ(candidate_keys(run(kHeadModel, 1.0).candidates), candidate_keys(all.candidates));
   // A file without the head ignores the key.
-  EXPECT_EQ(keys(run(kTinyModel, 0.9).candidates), keys(run(kTinyModel, 0.0).candidates));
+  EXPECT_EQ(candidate_keys(run(kTinyModel, 0.9).candidates), candidate_keys(run(kTinyModel, 0.0).candidates));
 }
 
 TEST(OverlapHead, SameCandidatesWhateverTheThreadCount) {
   const double t = median_probability();
-  const RegistrationResult one = run(kHeadModel, t, 1), two = run(kHeadModel, t, 2);
-  ASSERT_EQ(one.candidates.size(), two.candidates.size());
-  for (std::size_t i = 0; i < one.candidates.size(); ++i) {
-    EXPECT_EQ(one.candidates[i].p, two.candidates[i].p);
-    EXPECT_EQ(one.candidates[i].q, two.candidates[i].q);
-    EXPECT_EQ(one.candidates[i].weight, two.candidates[i].weight);
-  }
+  expect_same_candidates(run(kHeadModel, t, 1).candidates, run(kHeadModel, t, 2).candidates);
 }
 
 TEST(OverlapHead, ConfigKeysParseAndAreChecked) {

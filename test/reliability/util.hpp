@@ -15,17 +15,21 @@
 #include <fcntl.h>
 #include <fstream>
 #include <iterator>
+#include <set>
 #include <string>
 #include <sys/resource.h>
 #include <sys/types.h>
 #include <sys/wait.h>
 #include <thread>
+#include <tuple>
 #include <unistd.h>
 #include <vector>
 
 #include "igasa/core/types.hpp"
 #include "igasa/pcl/io.h"
+#include "igasa/pipeline/learned_source.hpp"
 #include "igasa/pipeline/refine.hpp"
+#include "igasa/pipeline/registration.hpp"
 
 namespace igasa::rel {
 
@@ -166,6 +170,45 @@ inline Proc run_cli(const std::vector<std::string>& args, double timeout_s = 120
 /// Bitwise equality of two poses (the determinism contract is bit-identical, not approximately equal).
 inline bool bit_equal(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return std::memcmp(a.matrix().data(), b.matrix().data(), sizeof(double) * 16) == 0;
+}
+
+/// A learned-features configuration with @p weights on @p threads threads (everything else at its default).
+inline RegistrationConfig learned_config(const std::string& weights, int threads) {
+  RegistrationConfig c;
+  c.features = FeatureMode::Learned;
+  c.weights = weights;
+  c.num_threads = threads;
+  return c;
+}
+
+/// The example pair through the learned source alone, with @p c.
+inline RegistrationResult run_learned(const RegistrationConfig& c) {
+  return Pipeline(c, {make_learned_source(c)}).align(example().src, example().tgt);
+}
+
+/// The (p, q) coordinates of every candidate match, as a set (order-free comparison of candidate lists).
+inline std::set<std::tuple<float, float, float, float, float, float>> candidate_keys(const PointMatches& m) {
+  std::set<std::tuple<float, float, float, float, float, float>> s;
+  for (const auto& x : m) s.emplace(x.p.x(), x.p.y(), x.p.z(), x.q.x(), x.q.y(), x.q.z());
+  return s;
+}
+
+/// How many candidates of @p sub are not among those of @p super (by coordinates).
+inline std::size_t missing_from(const PointMatches& sub, const PointMatches& super) {
+  const auto all = candidate_keys(super);
+  std::size_t n = 0;
+  for (const auto& k : candidate_keys(sub)) n += all.count(k) == 0;
+  return n;
+}
+
+/// Two candidate lists are the same, in the same order, bit for bit.
+inline void expect_same_candidates(const PointMatches& a, const PointMatches& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].p, b[i].p);
+    EXPECT_EQ(a[i].q, b[i].q);
+    EXPECT_EQ(a[i].weight, b[i].weight);
+  }
 }
 
 }  // namespace igasa::rel
