@@ -298,17 +298,15 @@ def main(argv=None):
     # ---- model and optimizer
     model = IGASA(cfg, seed=a.seed)
     if a.init_weights and not ck:
-        if cfg["overlap_head"]:
-            # a file without the head starts it at random init; every other tensor must match as usual
-            sd, _, init_cfg = X.load_weights(a.init_weights)
-            ref = model.state_dict()
-            new = [k for k in ref if k not in sd and k.startswith("overlap_")]
-            sd.update({k: ref[k] for k in new})
-            X.check_state_dict(a.init_weights, sd, model)
-            if new:
-                print(f"[train] init weights {a.init_weights}: overlap head starts at random init", flush=True)
-        else:
-            sd, _, init_cfg = X.load_weights(a.init_weights, model)
+        # A head the file lacks (the overlap head of a model that has one) starts at random init; every other
+        # tensor must match as usual.
+        sd, _, init_cfg = X.load_weights(a.init_weights)
+        ref = model.state_dict()
+        new = [k for k in ref if k not in sd and k.startswith("overlap_")]
+        sd.update({k: ref[k] for k in new})
+        X.check_state_dict(a.init_weights, sd, model)
+        if new:
+            print(f"[train] init weights {a.init_weights}: overlap head starts at random init", flush=True)
         if init_cfg is not None and abs(init_cfg["voxel_size"] - cfg["voxel_size"]) > 1e-9:
             # e.g. outdoor_lrf from indoor_lrf weights: same network at another length scale (config.scaled)
             s = cfg["voxel_size"] / init_cfg["voxel_size"]
