@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <map>
 #include <mutex>
+#include <numeric>
 
 #include "igasa/core/errors.hpp"
 #include "igasa/model/model.hpp"
@@ -277,12 +278,13 @@ class LearnedSource : public CorrespondenceSource {
     const double ov_thr = cfg.learned.overlap_threshold;
     const bool use_ov = ov_thr > 0 && S.overlap.numel() == static_cast<std::int64_t>(ps.size()) &&
                         T.overlap.numel() == static_cast<std::int64_t>(pt.size());
-    for (std::size_t k = 0; k < coarse.size(); ++k)
-      if (!use_ov || (S.overlap.data()[pairs[k].first] >= ov_thr && T.overlap.data()[pairs[k].second] >= ov_thr))
-        keep.push_back(static_cast<int>(k));
-    if (use_ov && keep.size() < 3) {  // the head sees no overlap: leave the pairs to the back end's judgement
+    if (use_ov)
+      for (std::size_t k = 0; k < coarse.size(); ++k)
+        if (S.overlap.data()[pairs[k].first] >= ov_thr && T.overlap.data()[pairs[k].second] >= ov_thr)
+          keep.push_back(static_cast<int>(k));
+    if (!use_ov || keep.size() < 3) {  // no head, or it sees no overlap: leave the pairs to the back end
       keep.resize(coarse.size());
-      for (std::size_t k = 0; k < coarse.size(); ++k) keep[k] = static_cast<int>(k);
+      std::iota(keep.begin(), keep.end(), 0);
     }
     timings.add("coarse_matching", since(t0));
 
