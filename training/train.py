@@ -63,6 +63,8 @@ CSV_FIELDS = ["step", "epoch", "wall_s", "loss", "loss_coarse", "loss_fine", "lo
               "val_coarse_ir_ov", "val_fine_ir", "val_dense_ir", "val_fine_n", "val_loss"]
 # appended for models with an overlap head (a run's header never changes: the config is fixed at its start)
 CSV_FIELDS_OVERLAP = ["loss_overlap", "val_ov_acc", "val_coarse_ir_ovf", "val_fine_ir_ovf", "val_fine_n_ovf"]
+# appended for runs with the half-turn loss (w_flip > 0; the loss config is fixed at a run's start too)
+CSV_FIELDS_FLIP = ["loss_flip", "flip_share", "val_coarse_flip_share", "val_fine_hits", "val_fine_flip"]
 
 
 def parse_args(argv=None):
@@ -356,7 +358,8 @@ def main(argv=None):
     csv_path = os.path.join(run_dir, "log.csv")
     new_csv = not os.path.isfile(csv_path)
     csv_file = open(csv_path, "a", newline="")
-    fields = CSV_FIELDS + (CSV_FIELDS_OVERLAP if cfg["overlap_head"] else [])
+    fields = (CSV_FIELDS + (CSV_FIELDS_OVERLAP if cfg["overlap_head"] else []) +
+              (CSV_FIELDS_FLIP if loss_cfg.get("w_flip", 0) > 0 else []))
     writer = csv.DictWriter(csv_file, fieldnames=fields, extrasaction="ignore")
     if new_csv:
         writer.writeheader()
@@ -491,7 +494,9 @@ def main(argv=None):
                 left.append(budget_s - (time.time() - t_start))
             eta = fmt_time(min(left)) if left else "-"
             print(f"[train] step {step}{'/' + str(a.max_steps) if a.max_steps else ''} loss {logs['loss']:.4f} "
-                  f"(coarse {logs.get('loss_coarse', 0):.4f} fine {logs.get('loss_fine', 0):.4f}) "
+                  f"(coarse {logs.get('loss_coarse', 0):.4f} fine {logs.get('loss_fine', 0):.4f}"
+                  + (f" flip {logs['loss_flip']:.4f} share {logs['flip_share']:.3f}" if "loss_flip" in logs else "")
+                  + ") "
                   f"lr {lr_at(a, step - 1):.2e} {sps:.2f} s/step (data {t_data:.2f}) "
                   f"N0 {smp.src.sizes()[0]}/{smp.tgt.sizes()[0]} ETA {eta}", flush=True)
         if time.time() - last_ckpt >= a.ckpt_minutes * 60:

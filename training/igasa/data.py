@@ -507,6 +507,80 @@ def node_overlap(src: pp.Pyramid, tgt: pp.Pyramid, T: np.ndarray, cfg, radius: f
     return (0.5 * O).astype(np.float32)
 
 
+def _kabsch(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """4x4 rigid transform minimizing |R p + t - q| (float64)."""
+    cp, cq = p.mean(0), q.mean(0)
+    U, _, Vt = np.linalg.svd((p - cp).T @ (q - cq))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, cq - R @ cp
+    return T
+
+
+def half_turn_poses(src: pp.Pyramid, tgt: pp.Pyramid, T: np.ndarray, radius: float, min_fit: float = 0.5,
+                    n_sample: int = 500, iters: int = 10):
+    """The ground truth's half-turns that the geometry nearly fits, the wrong poses a low-overlap pair is most
+    often registered at (training/LOG.md sessions 19-37): T turned 180 deg about each principal axis of its
+    overlap (through the overlap's centroid), pulled in by point-to-point ICP on <= n_sample level-1 source points
+    (capture 2 radius), kept when it ends >= 45 deg from T and brings >= min_fit times T's count of those points
+    within radius. Level 1 is the fine stage's grid. Returns a list of 4x4 float64 poses (possibly empty)."""
+    ps, pt = src.points[1].astype(np.float64), tgt.points[1].astype(np.float64)
+    if len(ps) < 10 or len(pt) < 10:
+        return []
+    step = max(1, len(ps) // n_sample)
+    sub = ps[::step][:n_sample]
+    r2 = radius * radius
+
+    def near(Tx, cap2):
+        q = transform(Tx, sub).astype(np.float64)
+        idx, d2 = pp.knn(q, pt, 1)
+        ok = (idx[:, 0] >= 0) & (d2[:, 0] < cap2)
+        return q, idx[:, 0], ok
+
+    q, _, ok = near(T, r2)
+    n_true = int(ok.sum())
+    if n_true < 10:
+        return []
+    Q = q[ok]
+    c = Q.mean(0)
+    _, vecs = np.linalg.eigh(np.cov((Q - c).T))
+    out = []
+    for k in range(3):
+        a = vecs[:, k]
+        F = np.eye(4)
+        F[:3, :3] = 2.0 * np.outer(a, a) - np.eye(3)
+        F[:3, 3] = c - F[:3, :3] @ c
+        Tk = F @ T
+        for _ in range(iters):
+            _, idx, okk = near(Tk, 4.0 * r2)
+            if okk.sum() < 3:
+                break
+            Tk = _kabsch(transform(Tk, sub[okk]).astype(np.float64), pt[idx[okk]]) @ Tk
+        R = Tk[:3, :3] @ T[:3, :3].T
+        ang = np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+        _, _, okk = near(Tk, r2)
+        if ang >= 45.0 and okk.sum() >= min_fit * n_true:
+            out.append(Tk)
+    return out
+
+
+def flip_negatives(sample, cfg, thr: float, min_fit: float = 0.5) -> np.ndarray:
+    """(N_ms, N_mt) bool: node pairs whose patches overlap (O > thr) under one of the ground truth's fitting
+    half-turns (half_turn_poses) but not at all under the truth: matches that would vote for the wrong pose.
+    Cached on the sample per (thr, min_fit): the loss and the metrics of one sample share it."""
+    cache = sample.__dict__.setdefault("_flip_negatives", {})
+    key = (float(thr), float(min_fit))
+    if key not in cache:
+        r = DEFAULT_GT["overlap_radius"] * cfg["voxel_size"]
+        O = sample.overlap
+        neg = np.zeros(O.shape, dtype=bool)
+        for Tk in half_turn_poses(sample.src, sample.tgt, sample.T, r, min_fit):
+            neg |= node_overlap(sample.src, sample.tgt, Tk, cfg, r) > thr
+        cache[key] = neg & (O <= 0)
+    return cache[key]
+
+
 def fine_candidates(p_src: np.ndarray, p_tgt: np.ndarray, T: np.ndarray, k: int, r_pos: float, r_neg: float,
                     max_anchors: int, rng: np.random.Generator):
     """For level-1 src points with a GT match: the k nearest tgt level-1 points around T p, positive mask

@@ -15,6 +15,9 @@ Positives: (a, b) with O_ab > pos_overlap that is the maximum of its row and of 
 default) or every O_ab > pos_overlap ("all"); negatives: O_ab == 0 (pairs with a little overlap are ignored).
 Fine (level-1 descriptors delta): InfoNCE inside the ground-truth window of every level-1 point with a GT match
 (data.fine_candidates), both directions.
+Half-turn negatives (optional, w_flip > 0): node pairs that overlap under a half-turn of the ground truth which
+the geometry nearly fits (data.flip_negatives) compete with the positives for the dual-softmax mass
+(flip_penalty): the wrong pose low-overlap rooms are registered at gets fewer votes. Off by default.
 Pose (optional): soft fine correspondences inside the predicted coarse pairs -> weighted Kabsch (SVD) ->
 rotation + translation error.
 """
@@ -28,6 +31,7 @@ import torch
 import torch.nn.functional as F
 
 from . import config as C
+from . import data as D
 from . import preprocess as pp
 
 DEFAULT_LOSS = {
@@ -45,6 +49,8 @@ DEFAULT_LOSS = {
     "lowov_power": 0.0, "lowov_ref": 0.4, "lowov_max": 3.0,  # > 0: weight low-overlap pairs' coarse loss up
     "pose_temperature": 0.05, "pose_max_nodes": 128,
     "w_overlap": 1.0,            # overlap head (models with overlap_head only): class-balanced BCE per minor node
+    "w_flip": 0.0,               # > 0: positives against the pairs a half-turn of the GT makes overlap (flip_penalty;
+    "flip_min_fit": 0.5,         #   data.flip_negatives: turns fitting >= this share of the GT's overlap)
 }
 
 
@@ -116,6 +122,22 @@ def unmatched_penalty(logp, O):
         return logp.sum() * 0.0
     pmax = torch.exp(torch.cat(terms)).clamp(max=1.0 - 1e-6)
     return -torch.log1p(-pmax).mean()
+
+
+def flip_penalty(phi_s, phi_t, neg: np.ndarray, pos: np.ndarray, cfg):
+    """softplus(LSE_neg - LSE_pos) over the dual-softmax log-probabilities (what the C++ engine ranks coarse pairs
+    by): -log of the share the ground-truth positives hold of the probability mass of positives and half-turn
+    negatives together, so the gradient goes to the negatives that would enter the top-k, not to the many that are
+    already far down. Returns (loss, that share of the negatives as a float log); 0 without both kinds."""
+    if not neg.any() or not pos.any():
+        return phi_s.sum() * 0.0, 0.0
+    S = phi_s @ phi_t.t() / cfg["ds_temperature"]
+    logp = torch.log_softmax(S, 1) + torch.log_softmax(S, 0)
+    dev = phi_s.device
+    lse_n = torch.logsumexp(logp[torch.from_numpy(neg).to(dev)], 0)
+    lse_p = torch.logsumexp(logp[torch.from_numpy(pos).to(dev)], 0)
+    loss = F.softplus(lse_n - lse_p)
+    return loss, float(torch.sigmoid(lse_n - lse_p).detach())
 
 
 def overlap_targets(O: np.ndarray, thr: float):
@@ -244,6 +266,14 @@ def compute(out, sample, model_cfg, cfg=None):
         lo = 0.5 * (overlap_bce(out["src"]["overlap_logit"], ys) + overlap_bce(out["tgt"]["overlap_logit"], yt))
         total = total + cfg["w_overlap"] * lo
         logs["loss_overlap"] = float(lo.detach())
+    if cfg["w_flip"] > 0:
+        neg = D.flip_negatives(sample, model_cfg, cfg["pos_overlap"], cfg["flip_min_fit"])
+        pos, _, _ = coarse_labels(sample.overlap, cfg["pos_overlap"], cfg["positives"])
+        lfl, pm = flip_penalty(phi_s, phi_t, neg, pos, cfg)
+        total = total + cfg["w_flip"] * lfl
+        logs["loss_flip"] = float(lfl.detach())
+        logs["flip_pairs"] = float(neg.sum())
+        logs["flip_share"] = pm
     logs["loss"] = float(total.detach())
     return total, logs
 
@@ -258,7 +288,11 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
     - coarse_ir: inlier ratio of the v1 coarse candidates (row argmax U column argmax of phi_s phi_t^T), inlier =
       |T m_a - m_b| < 1.5 v_minor; coarse_ir_ov: inlier = GT patch overlap > 0.
     - coarse_ir_top: the same inlier test on the 128 pairs of highest dual-softmax probability (coarse_topk).
+    - coarse_flip_share: the share of the dual-softmax mass of positives and half-turn negatives
+      (data.flip_negatives) that the negatives hold (flip_penalty; 0 when no half-turn fits).
     - fine_ir: inlier ratio (< 2 v0) of the mutual-NN delta matches inside those candidate node pairs (spec 7.3).
+    - fine_hits / fine_flip: those matches that are true / that back the ground truth's best-fitting half-turn
+      instead (data.half_turn_poses; 0 when no turn fits).
     - dense_ir: inlier ratio (< 2 v0) of global mutual-NN delta matches between all level-1 points."""
     m = model_cfg["minor_level"]
     v0 = model_cfg["voxel_size"]
@@ -282,6 +316,10 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
     ti, tj = top // S.shape[1], top % S.shape[1]
     dist_top = np.linalg.norm(Ms_t[ti] - Mt[tj], axis=1)
     res["coarse_ir_top"] = float(np.mean(dist_top < 1.5 * C.voxel(model_cfg, m)))
+    # the share of the dual-softmax mass that the ground truth's fitting half-turns take from its positives
+    flip_neg = D.flip_negatives(sample, model_cfg, DEFAULT_LOSS["pos_overlap"], DEFAULT_LOSS["flip_min_fit"])
+    pos, _, _ = coarse_labels(sample.overlap, DEFAULT_LOSS["pos_overlap"], DEFAULT_LOSS["positives"])
+    res["coarse_flip_share"] = flip_penalty(phi_s.double(), phi_t.double(), flip_neg, pos, DEFAULT_LOSS)[1]
     # fine matches inside candidate pairs
     ds, dt = out["src"]["delta"].cpu().numpy(), out["tgt"]["delta"].cpu().numpy()
     ps, pt = sample.src.points[1], sample.tgt.points[1]
@@ -309,6 +347,14 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
         e = np.linalg.norm(ps[si].astype(np.float64) @ T[:3, :3].T + T[:3, 3] - pt[ti], axis=1)
     res["fine_ir"] = float(np.mean(e < thr)) if len(e) else 0.0
     res["fine_n"] = float(len(e))
+    # the votes of the ground truth's best-fitting half-turn (data.half_turn_poses): how many of those matches back
+    # the wrong pose a low-overlap pair is most often registered at, against fine_hits for the truth
+    res["fine_hits"] = float((e < thr).sum())
+    res["fine_flip"] = 0.0
+    if len(e):
+        for Tk in D.half_turn_poses(sample.src, sample.tgt, T, D.DEFAULT_GT["overlap_radius"] * v0):
+            ek = np.linalg.norm(ps[si].astype(np.float64) @ Tk[:3, :3].T + Tk[:3, 3] - pt[ti], axis=1)
+            res["fine_flip"] = max(res["fine_flip"], float(((ek < thr) & (e >= thr)).sum()))
     if "overlap_logit" in out["src"]:
         # the overlap head: its accuracy on the nodes, and the candidates it keeps (both nodes predicted in)
         os_ = torch.sigmoid(out["src"]["overlap_logit"]).cpu().numpy()
