@@ -34,12 +34,17 @@ def _angle(T):
     return np.degrees(np.arccos(np.clip((np.trace(T[:3, :3]) - 1) / 2, -1, 1)))
 
 
-def test_a_symmetric_scene_has_its_half_turn_and_flip_negatives():
-    rng = np.random.default_rng(0)
-    cloud = _trough(rng)
+def _self_sample(make, seed):
+    """(sample of a cloud against itself, identity ground truth; tiny config; the GT overlap radius in m)."""
+    rng = np.random.default_rng(seed)
+    cloud = make(rng)
     cfg = C.load("tiny")
     smp = D.make_sample(cloud, cloud.copy(), np.eye(4), cfg, rng, aug=False)
-    r = D.DEFAULT_GT["overlap_radius"] * cfg["voxel_size"]
+    return smp, cfg, D.DEFAULT_GT["overlap_radius"] * cfg["voxel_size"]
+
+
+def test_a_symmetric_scene_has_its_half_turn_and_flip_negatives():
+    smp, cfg, r = _self_sample(_trough, 0)
     turns = D.half_turn_poses(smp.src, smp.tgt, smp.T, r)
     assert turns, "the trough's half-turn about the vertical fits it"
     # the vertical turn: z stays up, x and y flip
@@ -50,11 +55,7 @@ def test_a_symmetric_scene_has_its_half_turn_and_flip_negatives():
 
 
 def test_an_asymmetric_scene_has_none():
-    rng = np.random.default_rng(1)
-    cloud = _bumpy(rng)
-    cfg = C.load("tiny")
-    smp = D.make_sample(cloud, cloud.copy(), np.eye(4), cfg, rng, aug=False)
-    r = D.DEFAULT_GT["overlap_radius"] * cfg["voxel_size"]
+    smp, _, r = _self_sample(_bumpy, 1)
     assert D.half_turn_poses(smp.src, smp.tgt, smp.T, r) == []
 
 
