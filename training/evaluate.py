@@ -31,7 +31,8 @@ from igasa import losses as Lo  # noqa: E402
 from igasa import preprocess as pp  # noqa: E402
 from igasa.model import pyramid_to_torch  # noqa: E402
 
-KEYS = ("coarse_ir", "coarse_ir_ov", "coarse_ir_top", "fine_ir", "dense_ir", "coarse_flip_share", "fine_hits", "fine_flip")
+KEYS = ("coarse_ir", "coarse_ir_ov", "coarse_ir_top", "fine_ir", "dense_ir", "coarse_flip_share", "fine_hits",
+        "fine_flip")
 # reported too for files with an overlap head (losses.metrics): its node accuracy and the candidates it keeps
 OV_KEYS = ("ov_acc", "ov_recall", "ov_precision", "coarse_ir_ovf", "fine_ir_ovf", "fine_n", "fine_n_ovf",
            "fine_true", "fine_true_ovf")
