@@ -565,19 +565,28 @@ def half_turn_poses(src: pp.Pyramid, tgt: pp.Pyramid, T: np.ndarray, radius: flo
     return out
 
 
+def sample_half_turns(sample, cfg, min_fit: float = 0.5):
+    """half_turn_poses of a sample at the ground-truth overlap radius, cached on it per min_fit (the loss and the
+    metrics of one sample share them)."""
+    cache = sample.__dict__.setdefault("_half_turns", {})
+    if float(min_fit) not in cache:
+        cache[float(min_fit)] = half_turn_poses(sample.src, sample.tgt, sample.T,
+                                                DEFAULT_GT["overlap_radius"] * cfg["voxel_size"], min_fit)
+    return cache[float(min_fit)]
+
+
 def flip_negatives(sample, cfg, thr: float, min_fit: float = 0.5) -> np.ndarray:
     """(N_ms, N_mt) bool: node pairs whose patches overlap (O > thr) under one of the ground truth's fitting
-    half-turns (half_turn_poses) but not at all under the truth: matches that would vote for the wrong pose.
-    Cached on the sample per (thr, min_fit): the loss and the metrics of one sample share it."""
+    half-turns (sample_half_turns) but not at all under the truth: matches that would vote for the wrong pose.
+    Cached on the sample per (thr, min_fit), as the turns are."""
     cache = sample.__dict__.setdefault("_flip_negatives", {})
     key = (float(thr), float(min_fit))
     if key not in cache:
         r = DEFAULT_GT["overlap_radius"] * cfg["voxel_size"]
-        O = sample.overlap
-        neg = np.zeros(O.shape, dtype=bool)
-        for Tk in half_turn_poses(sample.src, sample.tgt, sample.T, r, min_fit):
+        neg = np.zeros(sample.overlap.shape, dtype=bool)
+        for Tk in sample_half_turns(sample, cfg, min_fit):
             neg |= node_overlap(sample.src, sample.tgt, Tk, cfg, r) > thr
-        cache[key] = neg & (O <= 0)
+        cache[key] = neg & (sample.overlap <= 0)
     return cache[key]
 
 

@@ -90,12 +90,17 @@ def coarse_circle(phi_s, phi_t, O, cfg):
     return 0.5 * (l1 + l2), {"coarse_pos": int(pos.sum()), "coarse_anchors": n1 + n2}
 
 
+def dual_softmax_logp(S):
+    """log(softmax_row(S) softmax_col(S)) of a scaled similarity matrix S: the probability the C++ engine ranks
+    coarse pairs by (learned.coarse_topk)."""
+    return torch.log_softmax(S, 1) + torch.log_softmax(S, 0)
+
+
 def coarse_dual_softmax(phi_s, phi_t, O, cfg):
     pos, w, _ = coarse_labels(O, cfg["pos_overlap"], cfg["positives"])
     if not pos.any():
         return phi_s.sum() * 0.0, {"coarse_pos": 0, "coarse_anchors": 0}
-    S = phi_s @ phi_t.t() / cfg["ds_temperature"]
-    logp = torch.log_softmax(S, 1) + torch.log_softmax(S, 0)
+    logp = dual_softmax_logp(phi_s @ phi_t.t() / cfg["ds_temperature"])
     ii, jj = np.nonzero(pos)
     dev = phi_s.device
     ww = torch.from_numpy(w[ii, jj].astype(np.float32)).to(dev)
@@ -124,16 +129,14 @@ def unmatched_penalty(logp, O):
     return -torch.log1p(-pmax).mean()
 
 
-def flip_penalty(phi_s, phi_t, neg: np.ndarray, pos: np.ndarray, cfg):
-    """softplus(LSE_neg - LSE_pos) over the dual-softmax log-probabilities (what the C++ engine ranks coarse pairs
-    by): -log of the share the ground-truth positives hold of the probability mass of positives and half-turn
-    negatives together, so the gradient goes to the negatives that would enter the top-k, not to the many that are
-    already far down. Returns (loss, that share of the negatives as a float log); 0 without both kinds."""
+def flip_penalty(logp, neg: np.ndarray, pos: np.ndarray):
+    """softplus(LSE_neg - LSE_pos) over the dual-softmax log-probabilities logp (dual_softmax_logp): -log of the
+    share the ground-truth positives hold of the probability mass of positives and half-turn negatives together, so
+    the gradient goes to the negatives that would enter the top-k, not to the many that are already far down.
+    Returns (loss, that share of the negatives as a float log); 0 without both kinds."""
     if not neg.any() or not pos.any():
-        return phi_s.sum() * 0.0, 0.0
-    S = phi_s @ phi_t.t() / cfg["ds_temperature"]
-    logp = torch.log_softmax(S, 1) + torch.log_softmax(S, 0)
-    dev = phi_s.device
+        return logp.sum() * 0.0, 0.0
+    dev = logp.device
     lse_n = torch.logsumexp(logp[torch.from_numpy(neg).to(dev)], 0)
     lse_p = torch.logsumexp(logp[torch.from_numpy(pos).to(dev)], 0)
     loss = F.softplus(lse_n - lse_p)
@@ -269,7 +272,7 @@ def compute(out, sample, model_cfg, cfg=None):
     if cfg["w_flip"] > 0:
         neg = D.flip_negatives(sample, model_cfg, cfg["pos_overlap"], cfg["flip_min_fit"])
         pos, _, _ = coarse_labels(sample.overlap, cfg["pos_overlap"], cfg["positives"])
-        lfl, pm = flip_penalty(phi_s, phi_t, neg, pos, cfg)
+        lfl, pm = flip_penalty(dual_softmax_logp(phi_s @ phi_t.t() / cfg["ds_temperature"]), neg, pos)
         total = total + cfg["w_flip"] * lfl
         logs["loss_flip"] = float(lfl.detach())
         logs["flip_pairs"] = float(neg.sum())
@@ -292,7 +295,7 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
       (data.flip_negatives) that the negatives hold (flip_penalty; 0 when no half-turn fits).
     - fine_ir: inlier ratio (< 2 v0) of the mutual-NN delta matches inside those candidate node pairs (spec 7.3).
     - fine_hits / fine_flip: those matches that are true / that back the ground truth's best-fitting half-turn
-      instead (data.half_turn_poses; 0 when no turn fits).
+      instead (data.sample_half_turns; 0 when no turn fits).
     - dense_ir: inlier ratio (< 2 v0) of global mutual-NN delta matches between all level-1 points."""
     m = model_cfg["minor_level"]
     v0 = model_cfg["voxel_size"]
@@ -310,8 +313,8 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
            "coarse_ir_ov": float(np.mean(sample.overlap[pairs[:, 0], pairs[:, 1]] > 0)),
            "coarse_n": float(len(pairs))}
     # the 128 pairs of highest dual-softmax probability (the engine's learned.coarse_topk ranking, temperature 0.1)
-    St = torch.from_numpy(S).double() / 0.1
-    lp = (torch.log_softmax(St, 1) + torch.log_softmax(St, 0)).flatten()
+    lp2 = dual_softmax_logp(torch.from_numpy(S).double() / 0.1)
+    lp = lp2.flatten()
     top = torch.topk(lp, min(128, lp.numel())).indices.numpy()
     ti, tj = top // S.shape[1], top % S.shape[1]
     dist_top = np.linalg.norm(Ms_t[ti] - Mt[tj], axis=1)
@@ -319,7 +322,7 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
     # the share of the dual-softmax mass that the ground truth's fitting half-turns take from its positives
     flip_neg = D.flip_negatives(sample, model_cfg, DEFAULT_LOSS["pos_overlap"], DEFAULT_LOSS["flip_min_fit"])
     pos, _, _ = coarse_labels(sample.overlap, DEFAULT_LOSS["pos_overlap"], DEFAULT_LOSS["positives"])
-    res["coarse_flip_share"] = flip_penalty(phi_s.double(), phi_t.double(), flip_neg, pos, DEFAULT_LOSS)[1]
+    res["coarse_flip_share"] = flip_penalty(lp2, flip_neg, pos)[1]
     # fine matches inside candidate pairs
     ds, dt = out["src"]["delta"].cpu().numpy(), out["tgt"]["delta"].cpu().numpy()
     ps, pt = sample.src.points[1], sample.tgt.points[1]
@@ -344,17 +347,20 @@ def metrics(out, sample, model_cfg) -> Dict[str, float]:
     e = np.zeros(0)
     if src_m:
         si, ti = np.concatenate(src_m), np.concatenate(tgt_m)
-        e = np.linalg.norm(ps[si].astype(np.float64) @ T[:3, :3].T + T[:3, 3] - pt[ti], axis=1)
+
+        def match_error(Tx):  # |Tx p - q| of every fine match (m)
+            return np.linalg.norm(ps[si].astype(np.float64) @ Tx[:3, :3].T + Tx[:3, 3] - pt[ti], axis=1)
+
+        e = match_error(T)
     res["fine_ir"] = float(np.mean(e < thr)) if len(e) else 0.0
     res["fine_n"] = float(len(e))
-    # the votes of the ground truth's best-fitting half-turn (data.half_turn_poses): how many of those matches back
+    # the votes of the ground truth's best-fitting half-turn (data.sample_half_turns): how many of those matches back
     # the wrong pose a low-overlap pair is most often registered at, against fine_hits for the truth
     res["fine_hits"] = float((e < thr).sum())
     res["fine_flip"] = 0.0
     if len(e):
-        for Tk in D.half_turn_poses(sample.src, sample.tgt, T, D.DEFAULT_GT["overlap_radius"] * v0):
-            ek = np.linalg.norm(ps[si].astype(np.float64) @ Tk[:3, :3].T + Tk[:3, 3] - pt[ti], axis=1)
-            res["fine_flip"] = max(res["fine_flip"], float(((ek < thr) & (e >= thr)).sum()))
+        for Tk in D.sample_half_turns(sample, model_cfg, DEFAULT_LOSS["flip_min_fit"]):
+            res["fine_flip"] = max(res["fine_flip"], float(((match_error(Tk) < thr) & (e >= thr)).sum()))
     if "overlap_logit" in out["src"]:
         # the overlap head: its accuracy on the nodes, and the candidates it keeps (both nodes predicted in)
         os_ = torch.sigmoid(out["src"]["overlap_logit"]).cpu().numpy()

@@ -59,6 +59,10 @@ def test_an_asymmetric_scene_has_none():
     assert D.half_turn_poses(smp.src, smp.tgt, smp.T, r) == []
 
 
+def _logp(phi_s, phi_t):
+    return Lo.dual_softmax_logp(phi_s @ phi_t.t() / Lo.DEFAULT_LOSS["ds_temperature"])
+
+
 def test_flip_penalty_grows_when_a_flip_pair_takes_the_mass_and_defaults_are_off():
     assert Lo.DEFAULT_LOSS["w_flip"] == 0.0
     torch.manual_seed(0)
@@ -67,16 +71,16 @@ def test_flip_penalty_grows_when_a_flip_pair_takes_the_mass_and_defaults_are_off
     pos = np.eye(6, dtype=bool)
     neg = np.zeros((6, 6), dtype=bool)
     neg[0, 1] = True
-    low, share_low = Lo.flip_penalty(phi_s, phi_t, neg, pos, Lo.DEFAULT_LOSS)
+    low, share_low = Lo.flip_penalty(_logp(phi_s, phi_t), neg, pos)
     peaked = phi_t.clone()
     peaked[1] = phi_s[0]          # target node 1 now looks exactly like source node 0
-    high, share_high = Lo.flip_penalty(phi_s, peaked, neg, pos, Lo.DEFAULT_LOSS)
+    high, share_high = Lo.flip_penalty(_logp(phi_s, peaked), neg, pos)
     assert high.item() > low.item() and 0 < share_low < share_high < 1
-    none, _ = Lo.flip_penalty(phi_s, phi_t, np.zeros((6, 6), dtype=bool), pos, Lo.DEFAULT_LOSS)
+    none, _ = Lo.flip_penalty(_logp(phi_s, phi_t), np.zeros((6, 6), dtype=bool), pos)
     assert none.item() == 0.0
     # the gradient lowers the flip pair's similarity
     ps = phi_s.clone().requires_grad_(True)
-    loss, _ = Lo.flip_penalty(ps, peaked, neg, pos, Lo.DEFAULT_LOSS)
+    loss, _ = Lo.flip_penalty(_logp(ps, peaked), neg, pos)
     loss.backward()
     assert float(ps.grad[0] @ peaked[1]) > 0       # descending moves phi_s[0] away from target node 1
 
