@@ -104,7 +104,8 @@ if [ -n "${INIT:-}" ]; then
   init=$INIT; config=${CONFIG:?INIT needs CONFIG}
 else
   offset=13570  # the shipped file's steps, so snapshot names count from random init
-  init=$RUN.wide0.safetensors; config=training/configs/indoor_lrf_wide.yaml
+  # the widened file's own configuration (its width and every head the shipped file has, the overlap head too)
+  init=$RUN.wide0.safetensors; config=from-init
   "$PY" training/widen.py --weights weights/igasa_indoor.safetensors --factor 2 --tie-noise 0.1 --out "$init" || exit 4
 fi
 SNAPSHOT_POLL_S=15 training/snapshot_weights.sh "$RUN" "$SNAP" "$offset" >/dev/null &

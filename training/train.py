@@ -87,7 +87,8 @@ def parse_args(argv=None):
                    help="probability that a pair is replaced by its src cloud against a re-posed, re-voxelized "
                         "copy of itself (identity ground truth; teaches voxel-grid invariance; 0 = off)")
     g = ap.add_argument_group("model and loss")
-    g.add_argument("--config", default="indoor", help="preset (indoor, paper, tiny) or a yaml/json file")
+    g.add_argument("--config", default="indoor",
+                   help="preset (indoor, paper, tiny), a yaml/json file, or from-init (the --init-weights file's own)")
     g.add_argument("--loss", default=None, help="JSON object or file overriding igasa.losses.DEFAULT_LOSS")
     g.add_argument("--init-weights", default=None, help="start from a weights file (fine-tuning)")
     g.add_argument("--train-only", nargs="+", default=None, metavar="PREFIX",
@@ -268,7 +269,16 @@ def main(argv=None):
         resume = a.resume
 
     ck = torch.load(resume, map_location="cpu", weights_only=False) if resume else None
-    cfg = C.validate(ck["model_config"]) if ck else C.load(a.config)
+    if a.config == "from-init" and not ck:
+        # the network the file holds, heads included: a config named beside a file can lag behind what it became
+        if not a.init_weights:
+            raise SystemExit("--config from-init needs --init-weights")
+        init_cfg = X.load_weights(a.init_weights)[2]
+        if init_cfg is None:
+            raise SystemExit(f"{a.init_weights} states no model configuration (igasa.model_config)")
+        cfg = C.validate(dict(init_cfg))
+    else:
+        cfg = C.validate(ck["model_config"]) if ck else C.load(a.config)
     loss_cfg = ck["loss_config"] if ck and not a.loss else load_loss_cfg(a.loss)
 
     # ---- data

@@ -81,3 +81,28 @@ def test_session_generates_pairs_while_it_trains(tmp_path):
     assert grown and max(grown) > 4, log   # 6 packed pairs less 4 held out, listed twice, then the new ones
     left = subprocess.run(["pgrep", "-f", run + ".synth/igasa_synth"], capture_output=True, text=True)
     assert left.stdout.strip() == ""
+
+
+def test_default_start_is_the_widened_shipped_file(tmp_path):
+    """Without INIT the call widens weights/igasa_indoor.safetensors and trains it under the file's own
+    configuration (train.py --config from-init), so every head the shipped file has (the overlap head since
+    session 37) is kept; a separate config file had fallen behind it and the call failed at its first step."""
+    shipped = os.path.join(REPO, "weights", "igasa_indoor.safetensors")
+    _, _, cfg0 = X.load_weights(shipped)
+    pairs, pack, libs, out = (str(tmp_path / x) for x in ("pairs", "pack", "libs", "out"))
+    procedural.generate(pairs, 6, seed=8, verbose=False)
+    pack_pool.pack([pairs], pack, 1000.0, 0.025)
+    os.makedirs(libs)
+    shutil.copy(pp.find_library(), os.path.join(libs, "libigasa_capi.so"))
+    env = dict(os.environ, OUT=out, PY=sys.executable, DEVICE="cpu", WORKERS="1", GPU_MINUTES="1", GEN_JOBS="0",
+               PACK=pack, LIBS=libs, RUN=str(tmp_path / "run"))
+    env.pop("INIT", None)
+    env.pop("CONFIG", None)
+    r = subprocess.run([os.path.join(REPO, "training", "gpu_session.sh")], env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    sd, meta, cfg = X.load_weights(os.path.join(out, "weights_end.safetensors"))
+    assert cfg["hidden_dim"] == 2 * cfg0["hidden_dim"] and cfg["coarse_dim"] == 2 * cfg0["coarse_dim"]
+    assert bool(cfg.get("overlap_head")) == bool(cfg0.get("overlap_head"))
+    assert set(sd) == set(X.load_weights(shipped)[0])   # the same tensors, wider
+    assert int(meta["igasa.iterations"]) >= 1   # a minute: the held-out pass at step 0 and some steps, even under load
