@@ -273,10 +273,7 @@ def main(argv=None):
         # the network the file holds, heads included: a config named beside a file can lag behind what it became
         if not a.init_weights:
             raise SystemExit("--config from-init needs --init-weights")
-        init_cfg = X.load_weights(a.init_weights)[2]
-        if init_cfg is None:
-            raise SystemExit(f"{a.init_weights} states no model configuration (igasa.model_config)")
-        cfg = C.validate(dict(init_cfg))
+        cfg = X.load_weights(a.init_weights)[2]   # validated there; a file without a valid one is refused
     else:
         cfg = C.validate(ck["model_config"]) if ck else C.load(a.config)
     loss_cfg = ck["loss_config"] if ck and not a.loss else load_loss_cfg(a.loss)
